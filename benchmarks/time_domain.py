@@ -5,14 +5,17 @@ wheelsets), h = 1e-5 s, German low-disturbance irregularity (seeded), Berg frict
 same force model (`CoupledForces`) and the same recorder (commit of the GL/Berg histories and the outputs
 once per step); the baseline integrates the same equations with the same generalized-alpha scheme
 (Arnold-Bruels form, rho_inf 0.9) and the same modified Newton iteration (diagonal iteration matrix, force
-Jacobian left out) in a plain numpy loop written for this benchmark. Reported: wall seconds per simulated
+Jacobian left out) in a plain numpy loop written for this benchmark. With ``--integrator rk4`` both run the
+classical RK4 (Exudyn's RK44 against a numpy RK4 loop that takes the end-of-step accelerations from the
+next step's first stage). Reported: wall seconds per simulated
 second (steady state: setup excluded), the ratio Exudyn / numpy, the largest wheel-rail force difference
 between the two, and the bytes held by the force model's histories after n and 3n steps (flat with the
 fast GL memory).
 
     python benchmarks/time_domain.py [--rail solid|beam] [--support surface|point] [--duration S]
+        [--integrator generalized-alpha|rk4]
 
-Writes benchmarks/output/time_domain_<rail>_<support>.json.
+Writes benchmarks/output/time_domain_<rail>_<support>[_rk4].json.
 """
 
 import argparse
@@ -34,6 +37,38 @@ STEP = 1e-5
 SPECTRAL_RADIUS = 0.9
 
 
+def diagonal_matrices(model):
+    """Diagonals of M, C and K of the bodies (vehicle: masses and inertias; modal: 1, 2 zeta omega, omega^2);
+    the vehicle's coupling stiffness is in the force model."""
+    stiffness = model.stiffness.diagonal().copy()
+    stiffness[model.blocks["vehicle"]] = 0.0
+    return model.mass, model.damping.diagonal(), stiffness
+
+
+def numpy_rk4(model, force, recorder, q0, step, n_steps):
+    """Classical RK4 on M q'' + C q' + K q = f(q, q', t), M, C, K diagonal; the end-of-step accelerations
+    (recorded) are the next step's first stage: 4 force evaluations per step."""
+    mass, damping, stiffness = diagonal_matrices(model)
+
+    def acceleration(q, v, t):
+        return (force(q, v, t) - damping * v - stiffness * q) / mass
+
+    q, v = q0.copy(), np.zeros_like(q0)
+    a = acceleration(q, v, 0.0)
+    for n in range(1, n_steps + 1):
+        t0, half = (n - 1) * step, 0.5 * step
+        q2, v2 = q + half * v, v + half * a
+        a2 = acceleration(q2, v2, t0 + half)
+        q3, v3 = q + half * v2, v + half * a2
+        a3 = acceleration(q3, v3, t0 + half)
+        q4, v4 = q + step * v3, v + step * a3
+        a4 = acceleration(q4, v4, t0 + step)
+        q = q + step / 6 * (v + 2 * v2 + 2 * v3 + v4)
+        v = v + step / 6 * (a + 2 * a2 + 2 * a3 + a4)
+        a = acceleration(q, v, t0 + step)
+        recorder(q, v, a, t0 + step)
+
+
 def numpy_generalized_alpha(model, force, jacobian_diagonal, recorder, q0, step, n_steps, rho=SPECTRAL_RADIUS,
                             tolerances=td.NEWTON_TOLERANCES):
     """Generalized-alpha (Arnold-Bruels, the form Exudyn uses) with modified Newton on the accelerations;
@@ -45,10 +80,7 @@ def numpy_generalized_alpha(model, force, jacobian_diagonal, recorder, q0, step,
     alpha_f = rho / (rho + 1)
     gamma = 0.5 + alpha_f - alpha_m
     beta = 0.25 * (gamma + 0.5) ** 2
-    mass = model.mass
-    damping = model.damping.diagonal()
-    stiffness = model.stiffness.diagonal().copy()
-    stiffness[model.blocks["vehicle"]] = 0.0          # the vehicle's coupling stiffness is in `force`
+    mass, damping, stiffness = diagonal_matrices(model)
     ratio = (1 - alpha_f) / (1 - alpha_m)
     force_stiffness, force_damping = jacobian_diagonal
     iteration = (mass + (damping + force_damping) * step * gamma * ratio
@@ -94,9 +126,10 @@ def history_bytes(forces):
     return total
 
 
-def run(model, state, inputs, n_steps, engine):
+def run(model, state, inputs, n_steps, engine, integrator):
     """Wall time of the steady stepping (s) and the recorded result of one engine."""
-    forces = td.CoupledForces(model, state.q, STEP, inputs)
+    samples_per_step = 2 if integrator == "rk4" else 1
+    forces = td.CoupledForces(model, state.q, STEP, inputs, input_step_s=STEP / samples_per_step)
     recorder = td._Recorder(model, forces, n_steps, 1, progress=False)
     recorder.initial(state.q)
     stamps = []
@@ -113,7 +146,10 @@ def run(model, state, inputs, n_steps, engine):
     if engine == "exudyn":
         integrate_coupled(td._rigid_specs(model, state.q), td._modal_specs(model, state.q), counted, timed,
                           STEP, n_steps, spectral_radius=SPECTRAL_RADIUS, relative_tolerance=td.NEWTON_TOLERANCES[0],
-                          absolute_tolerance=td.NEWTON_TOLERANCES[1], jacobian_diagonal=forces.jacobian_diagonal(model))
+                          absolute_tolerance=td.NEWTON_TOLERANCES[1], jacobian_diagonal=forces.jacobian_diagonal(model),
+                          integrator=integrator)
+    elif integrator == "rk4":
+        numpy_rk4(model, counted, timed, state.q, STEP, n_steps)
     else:
         numpy_generalized_alpha(model, counted, forces.jacobian_diagonal(model), timed, state.q, STEP, n_steps)
     steady = (stamps[-1] - stamps[0]) / (len(stamps) - 1)
@@ -125,29 +161,33 @@ def main(argv=None):
     parser.add_argument("--rail", default="solid", choices=("solid", "beam"))
     parser.add_argument("--support", default="surface", choices=("surface", "point"))
     parser.add_argument("--duration", type=float, default=0.01, help="simulated time per run, s")
+    parser.add_argument("--integrator", default="generalized-alpha", choices=("generalized-alpha", "rk4"))
     args = parser.parse_args(argv)
     scenario = load_scenario("refined_300kmh", rail_model=args.rail, support=args.support)
     model = build_model(scenario)
     state = static_equilibrium(model)
     n_steps = int(round(args.duration / STEP))
     profile = random_profile(model, 3 * n_steps * STEP, seed=1)
-    inputs = td.contact_inputs(model, np.arange(3 * n_steps + 1) * STEP, profile)
+    samples_per_step = 2 if args.integrator == "rk4" else 1
+    inputs = td.contact_inputs(model, np.arange(3 * samples_per_step * n_steps + 1) * (STEP / samples_per_step),
+                               profile)
     results = {}
     for engine in ("exudyn", "numpy"):
         started = time.perf_counter()
-        per_step, result, memory, evaluations = run(model, state, inputs, n_steps, engine)
+        per_step, result, memory, evaluations = run(model, state, inputs, n_steps, engine, args.integrator)
         results[engine] = {"us_per_step": 1e6 * per_step, "wall_s_per_simulated_s": per_step / STEP,
                            "force_evaluations_per_step": evaluations,
                            "total_wall_s": time.perf_counter() - started, "history_bytes": memory}
         results[engine]["result"] = result
         print(f"{engine:7s}: {1e6 * per_step:8.0f} us/step, {per_step / STEP:7.1f} wall s per simulated s, "
               f"{evaluations:.2f} force evaluations per step", flush=True)
-    _, _, memory_long, _ = run(model, state, inputs, 3 * n_steps, "exudyn")
+    _, _, memory_long, _ = run(model, state, inputs, 3 * n_steps, "exudyn", args.integrator)
     difference = np.max(np.abs(results["exudyn"].pop("result").force["wheel_rail"]
                                - results["numpy"]["result"].force["wheel_rail"]))
     peak = np.max(np.abs(results["numpy"].pop("result").force["wheel_rail"] - state.wheel_loads_N))
     summary = {
         "scenario": scenario.name, "rail": args.rail, "support": args.support, "step_s": STEP,
+        "integrator": args.integrator,
         "steps": n_steps, "n_coordinates": model.n_q, "rail_modes": model.rail.n_modes,
         "wheelset_modes": model.wheelset.n_modes, **results,
         "ratio_exudyn_to_numpy": results["exudyn"]["us_per_step"] / results["numpy"]["us_per_step"],
@@ -157,7 +197,8 @@ def main(argv=None):
     }
     print(f"ratio {summary['ratio_exudyn_to_numpy']:.2f}; max |dF| {difference:.3g} N of {peak:.3g} N dynamic; "
           f"history {summary['history_bytes_n_steps']} -> {memory_long} bytes")
-    out = Path(__file__).resolve().parent / "output" / f"time_domain_{args.rail}_{args.support}.json"
+    suffix = "_rk4" if args.integrator == "rk4" else ""
+    out = Path(__file__).resolve().parent / "output" / f"time_domain_{args.rail}_{args.support}{suffix}.json"
     write_json(out, summary)
 
 

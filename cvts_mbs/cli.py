@@ -22,8 +22,16 @@ from .errors import InputError, SolverError
 COMMAND_MODULES = ("cvts_mbs.sdof", "cvts_mbs.modal.cli", "cvts_mbs.solvers.cli", "cvts_mbs.main_job")
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line (no usage block), exit status 2, like `InputError`; sub-command parsers
+    inherit the class."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def build_parser():
-    parser = argparse.ArgumentParser(prog="cvts-mbs", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="cvts-mbs", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"cvts-mbs {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in COMMAND_MODULES:

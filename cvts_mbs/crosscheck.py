@@ -4,8 +4,9 @@ Linear FRFs (`linear_crosscheck`): a periodic multisine irregularity (`multisine
 time-domain model (Berg friction off, Hertz linearised about the static loads) to a periodic steady
 state; the FFT of the last period over that of wheel 1's input gives the FRFs at the lines
 (`time_domain_frfs`), compared (`frf_errors`) with the frequency solver as the paper writes it
-(continuous i omega, (i omega)^alpha, Eqs. 27-30) and with the frequency solver using the time
-integrator's own steady-state symbols (`cvts_mbs.solvers.frequency.integrator_symbols`).
+(continuous i omega, (i omega)^alpha, Eqs. 27-30) and with the frequency solver using the discrete
+symbols of the run: the FD scheme's (GL or BDF2) and, for generalized-alpha, the integrator's own
+steady-state symbols of velocity and acceleration (`cvts_mbs.solvers.frequency.integrator_symbols`).
 
 Random (`random_crosscheck`, `welch_comparison`): Welch PSDs (Hann, 50 % overlap) of a run under the
 German spectrum against the pseudo-excitation PSDs, with the chi-square 95 % band of the Welch
@@ -131,7 +132,26 @@ def frf_errors(time_frf, frequency_frf, lines_hz, f_limit_hz):
     return errors
 
 
-def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True):
+def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=None):
+    """The frequency solver's linear FRFs (friction off, Hertz linearised) of `CHANNELS` at the lines.
+
+    Without ``step_s`` as the paper writes it (i omega, (i omega)^alpha); with it, (i omega)^alpha replaced
+    by the discrete symbol of the FD ``scheme`` with that step, and with ``spectral_radius`` also i omega and
+    -omega^2 by generalized-alpha's steady-state symbols (`solve_frequency`).
+
+    Returns
+    -------
+    dict : name -> (n_lines, k) complex FRFs per metre of irregularity at wheel 1
+    """
+    spectrum = german_high_speed_spectrum("vertical", "low", wavelength_band_m=model.scenario.wavelength_band_m)
+    static_equilibrium(model)
+    frf = solve_frequency(model, lines_hz, spectrum, friction=False, dt=step_s, spectral_radius=spectral_radius,
+                          scheme=scheme).frf
+    return {name: frf[name] for name in CHANNELS}
+
+
+def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True, integrator="generalized-alpha",
+                      scheme="gl"):
     """Multisine run (friction off, linearised Hertz) and its FRF errors against both frequency solvers.
 
     Parameters
@@ -142,13 +162,16 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True)
     periods : periods simulated after the fade-in (`FADE_IN_S`); the last one is analysed
     f_max_hz : highest line, Hz
     progress : progress bar of the time-domain run
+    integrator, scheme : time integrator and FD scheme of the run (`simulate`)
 
     Returns
     -------
     dict
         ``lines_hz`` (n_lines,) Hz; ``time_domain``, ``continuous`` (the paper's frequency solver),
-        ``discrete`` (the integrator's symbols): name -> (n_lines, k) FRFs; ``wall_time_s`` of the run;
-        ``errors_continuous``, ``errors_discrete`` (`frf_errors` to 2 kHz).
+        ``discrete`` (the run's discrete symbols: for generalized-alpha the same discrete system, for RK4 the
+        same FD discretisation with exact time derivatives, so that what is left is RK4's own error):
+        name -> (n_lines, k) FRFs; ``wall_time_s`` of the run; ``errors_continuous``, ``errors_discrete``
+        (`frf_errors` to 2 kHz); ``integrator``, ``scheme``, ``step_s``.
 
     Raises
     ------
@@ -159,19 +182,17 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True)
     duration = FADE_IN_S + periods * period_s
     started = time.perf_counter()
     result = simulate(model, duration, step_s, profile=profile, friction=False, contact="linear",
-                      progress=progress, newton_tolerances=CROSSCHECK_NEWTON_TOLERANCES)
+                      progress=progress, newton_tolerances=CROSSCHECK_NEWTON_TOLERANCES, integrator=integrator,
+                      scheme=scheme)
     wall = time.perf_counter() - started
     if result.status != "completed":
         raise SolverError(f"time-domain run stopped: {result.status}")
     measured = time_domain_frfs(result, period_s, step_s, lines)
-    spectrum = german_high_speed_spectrum("vertical", "low", wavelength_band_m=model.scenario.wavelength_band_m)
-    static_equilibrium(model)
-    continuous = solve_frequency(model, lines, spectrum, friction=False).frf
-    discrete = solve_frequency(model, lines, spectrum, friction=False, dt=step_s, spectral_radius=SPECTRAL_RADIUS).frf
-    continuous = {name: continuous[name] for name in CHANNELS}
-    discrete = {name: discrete[name] for name in CHANNELS}
+    continuous = frequency_frfs(model, lines)
+    radius = SPECTRAL_RADIUS if integrator == "generalized-alpha" else None
+    discrete = frequency_frfs(model, lines, step_s, scheme, radius)
     return {"lines_hz": lines, "time_domain": measured, "continuous": continuous, "discrete": discrete,
-            "wall_time_s": wall, "errors_continuous": frf_errors(measured, continuous, lines, 2000.0),
+            "wall_time_s": wall, "integrator": integrator, "scheme": scheme, "step_s": step_s, "errors_continuous": frf_errors(measured, continuous, lines, 2000.0),
             "errors_discrete": frf_errors(measured, discrete, lines, 2000.0)}
 
 

@@ -326,12 +326,19 @@ class ModalBodySpec:
     stiffness_damping_s: float = 0.0
 
 
+#: Time integrators of `integrate_coupled`: Exudyn's generalized-alpha (implicit, second order, modified
+#: Newton) and its classical Runge-Kutta RK44 (explicit, fourth order, five force evaluations per step with
+#: the end-of-step accelerations).
+INTEGRATORS = {"generalized-alpha": exu.DynamicSolverType.GeneralizedAlpha, "rk4": exu.DynamicSolverType.RK44}
+
+
 class _Stop(Exception):
     """Raised inside a callback to end the run; carries the message for SolverError."""
 
 
 def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n_steps, spectral_radius=0.9,
-                      relative_tolerance=1e-4, absolute_tolerance=1e-3, jacobian_diagonal=None):
+                      relative_tolerance=1e-4, absolute_tolerance=1e-3, jacobian_diagonal=None,
+                      integrator="generalized-alpha"):
     """Integrate the coupled system over ``n_steps`` steps of ``step_s`` from rest at the initial state.
 
     Coordinates seen by the callbacks (one vector, "model order"): (z, pitch, roll) of each rigid body,
@@ -354,6 +361,8 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
         initial residual, and absolute in the units of the generalized forces, N): a system at rest has
         only round-off residuals (~1e-11 of the static forces), which the absolute floor accepts (the
         solvers' defaults and what they change: `cvts_mbs.solvers.time_domain.NEWTON_TOLERANCES`)
+    integrator : one of `INTEGRATORS`; with "rk4" ``force`` is also called at the stage times inside the
+        step (t_{n-1} + h/2), and the Newton settings and ``jacobian_diagonal`` are not used
 
     Generalized-alpha with modified Newton and the sparse (Eigen) solver; the Jacobian of ``force`` is
     taken as its diagonal (or zero): M / (beta h^2) dominates the force elements' stiffness at the time
@@ -362,6 +371,8 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
 
     Returns the number of accepted steps; raises `SolverError` with the reason if the run stopped early.
     """
+    solver_type = INTEGRATORS[checks.choice("integrator", integrator, INTEGRATORS)]
+    newton = solver_type == exu.DynamicSolverType.GeneralizedAlpha
     exu.config.printToConsole = False
     container = exu.SystemContainer()
     mbs = container.AddSystem()
@@ -441,7 +452,7 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
         if t < 0.5 * step_s:   # Exudyn also calls it once for the initial state: not a step
             return True
         data = mbs_.systemData
-        if last_state[0] == t:    # Newton ends with the residual at the accepted state
+        if newton and last_state[0] == t:    # Newton ends with the residual at the accepted state
             q, v = last_state[1], last_state[2]
         else:
             q = np.fromiter(data.GetODE2Coordinates(), float)[global_order]
@@ -466,12 +477,13 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
     settings.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
     settings.timeIntegration.generalizedAlpha.computeInitialAccelerations = True
     settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    settings.timeIntegration.explicit.computeEndOfStepAccelerations = True
     settings.solution.file.write = False
     settings.solution.sensors.writePeriod = 1e30
     settings.show.computationTime = False
     settings.show.statistics = False
     try:
-        mbs.SolveDynamic(settings)
+        mbs.SolveDynamic(settings, solverType=solver_type)
     except Exception as error:  # Exudyn raises its own error types; report ours when we caused it
         if failure:
             raise SolverError(failure[0]) from None

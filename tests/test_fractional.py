@@ -278,6 +278,37 @@ def test_trial_forces_do_not_change_the_state(memory):
     np.testing.assert_array_equal(probed.force(x[-1]), plain.force(x[-1]))
 
 
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_force_inside_the_step_is_the_law_on_the_grid_through_that_time(scheme):
+    """Runge-Kutta stages: ``force(x, fraction)`` at t_{n-1} + c h against an independent stepper whose
+    grid passes through that time (sampled at (k - 1 + c) h). fraction 0 gives the last committed force,
+    1 the step's trial force. In between the history is interpolated linearly: second order, the error
+    falls ~4x per halving (~3.3x here, the kernel's weak singularity at the smooth start; > 2.8 asserted)
+    and is ~1e-4 of the force swing at 50 Hz with h = 1e-4 s; without it (the step's own history) the
+    error is first order and > 50x larger."""
+    zener = FractionalZener(**RAILPAD)
+
+    def x(t):
+        return 1e-3 * (1 - np.cos(2 * np.pi * 50.0 * t))
+
+    scale = RAILPAD["b"] * 2e-3
+    stage, plain = [], []
+    for h in (1e-4, 5e-5):
+        n = int(round(0.013 / h))
+        on_grid, through_stage = zener.stepper(h, "full", scheme), zener.stepper(h, "full", scheme)
+        for k in range(1, n):
+            committed = on_grid.commit(np.array([x(k * h)]))
+            through_stage.commit(np.array([x((k - 0.5) * h)]))
+        x_stage = np.array([x((n - 0.5) * h)])
+        reference = through_stage.force(x_stage)
+        stage.append(abs(on_grid.force(x_stage, 0.5) - reference)[0] / scale)
+        plain.append(abs(on_grid.force(x_stage) - reference)[0] / scale)
+        np.testing.assert_array_equal(on_grid.force(np.array([x((n - 1) * h)]), 0.0), committed)
+        np.testing.assert_array_equal(on_grid.force(x_stage, 1.0), on_grid.force(x_stage))
+    assert stage[0] < 2e-4 and stage[0] / stage[1] > 2.8
+    assert min(plain) > 50 * max(stage)
+
+
 @pytest.mark.parametrize("memory", MEMORY_MODES)
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_load_history_continues_like_an_uninterrupted_run(memory, scheme):

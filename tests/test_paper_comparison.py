@@ -167,16 +167,24 @@ def test_the_crosscheck_section_tabulates_the_summary_and_names_the_outputs_meet
     names = list(paper.CROSSCHECK_NAMES)
     good, bad = {"magnitude": 0.01, "phase_deg": 1.0}, {"magnitude": 0.05, "phase_deg": 1.0}
     errors = {name: (good if name == names[0] else bad) for name in names}
+    runs = [{"integrator": "rk4", "scheme": "bdf2", "step_s": 1e-5,
+             "errors_vs_frequency_solver": {name: good for name in names},
+             "errors_vs_discrete_frequency_solver": {name: good for name in names}},
+            {"integrator": "generalized-alpha", "scheme": "gl", "step_s": 1e-5,
+             "errors_vs_frequency_solver": errors, "errors_vs_discrete_frequency_solver": errors}]
     summary = {"rail": "beam", "support": "point", "step_s": 1e-5,
-               "frf": {"lines": 400, "errors_vs_frequency_solver": errors,
-                       "errors_vs_frequency_solver_half_step": {name: good for name in names},
-                       "errors_vs_discrete_frequency_solver": {name: good for name in names}},
+               "frf": {"lines": 400, "target": [0.02, 2.0], "runs": runs,
+                       "fd_scheme_alone": {"gl": errors, "bdf2": {name: good for name in names}}},
                "fraction_in_band": 0.97, "welch_band": [0.43, 1.8],
                "nonlinear_octave_band_ratio_db": [{"centre_hz": 8.0, **{name: 0.5 for name in names}}]}
     path = tmp_path / "crosscheck.json"
     path.write_text(json.dumps(summary))
     text = "\n".join(paper.crosscheck_section(path, tmp_path))
     first = paper.CROSSCHECK_NAMES[names[0]]
-    assert f"met at h = 1e-05 s by: {first};" in text           # only the output below both limits
-    assert "at h = 5e-06 s by: " + ", ".join(paper.CROSSCHECK_NAMES.values()) in text
-    assert "| 1 % / 1 deg |" in text and "**0.970**" in text and "| 8 | +0.50 |" in text
+    # only the outputs below both limits are named, per run
+    assert ("met by: rk4, BDF2, h = 1e-05 s: " + ", ".join(paper.CROSSCHECK_NAMES.values())
+            + f"; generalized-alpha, GL, h = 1e-05 s: {first}.") in text
+    assert "| rk4, BDF2, h = 1e-05 s | generalized-alpha, GL, h = 1e-05 s |" in text
+    assert f"| {first} | 1 % / 1 deg | 1 % / 1 deg |" in text
+    assert "leaves 5 % / 1 deg (bogie acceleration; largest phase 1 deg)" in text
+    assert "**0.970**" in text and "| 8 | +0.50 |" in text

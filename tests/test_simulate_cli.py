@@ -72,6 +72,27 @@ def test_short_run_writes_results_and_a_summary_that_agrees_with_them(folder):
         assert (folder / "plots" / f"{name}.png").stat().st_size > 1000
 
 
+def test_rk4_with_bdf2_runs_from_the_command_line_and_is_closer_to_the_fine_step(folder):
+    """--integrator rk4 --fd-scheme bdf2 reach the run and its metadata. Through the dip, against the same
+    configuration at a quarter of the step (1e-5 s), RK4 + BDF2 at 4e-5 s is off by 0.1 % of the force swing
+    (measured; 0.3 % allowed), the default (generalized-alpha + GL) by 1 %: its second-order period error
+    dominates at this coarse step (> 3x asserted)."""
+    scenario = reduced_scenario(folder, name="joint_rk4")
+    accurate = ("--integrator", "rk4", "--fd-scheme", "bdf2")
+    code, out, summary = run(folder, scenario, *accurate, tag="rk4")
+    assert code == 0
+    result = read_time_results(out)
+    assert result.metadata["integrator"] == "rk4" and result.metadata["scheme"] == "bdf2"
+    assert json.loads(summary.read_text())["integrator"] == "rk4"
+    _, fine, _ = run(folder, scenario, *accurate, "--dt", "1e-5", tag="rk4_fine")
+    _, default, _ = run(folder, scenario, tag="default_for_rk4")
+    reference = read_time_results(fine).force["wheel_rail"][::4]
+    swing = np.ptp(reference)
+    rk4_error = np.max(np.abs(result.force["wheel_rail"] - reference)) / swing
+    default_error = np.max(np.abs(read_time_results(default).force["wheel_rail"] - reference)) / swing
+    assert swing > 1e4 and rk4_error < 3e-3 and default_error > 3 * rk4_error
+
+
 def test_random_profile_is_seeded_and_the_defect_selectable(folder):
     scenario = reduced_scenario(folder, irregularity=True, name="random_small")
     runs = [run(folder, scenario, "--seed", seed, "--defect", "dipped_joint", "--duration", "0.0008", tag=f"s{i}")
@@ -109,6 +130,7 @@ def test_a_run_that_stops_early_exits_3_with_its_results_written(folder, monkeyp
     (["--defect", "no_such_defect"], "defect 'no_such_defect': not in the scenario (known: dipped_joint)"),
     (["--record-every", "0"], "record_every: must be a whole number >= 1"),
     (["--newton-tolerances", "1e-6", "0"], "newton_tolerances: must be > 0"),
+    (["--integrator", "euler"], "invalid choice: 'euler'"),
 ])
 def test_bad_input_exits_2_with_one_line_and_no_traceback(folder, options, message):
     scenario = reduced_scenario(folder, name="bad_small")

@@ -34,15 +34,16 @@ def test_static_start_carries_the_weight_share(small_model):
     np.testing.assert_allclose(result.metadata["static_wheel_load_N"], result.force["wheel_rail"][0], rtol=1e-12)
 
 
-def test_smooth_track_stays_at_rest(small_model):
+@pytest.mark.parametrize("integrator", ["generalized-alpha", "rk4"])
+def test_smooth_track_stays_at_rest(small_model, integrator):
     """No irregularity, friction on: every output within 1e-9 m of the static state over 0.1 s."""
-    result = simulate(small_model, 0.1, STEP, progress=False)
+    result = simulate(small_model, 0.1, STEP, progress=False, integrator=integrator)
     assert result.status == "completed" and result.steps == 2500
     for name, history in result.displacement.items():
         assert np.max(np.abs(history - history[0])) < 1e-9, name
 
 
-def run_oscillator(step, spectral_radius=0.9):
+def run_oscillator(step, spectral_radius=0.9, integrator="generalized-alpha"):
     """One modal oscillator (50 Hz, undamped) driven by sin(2 pi 10 t) from rest, with a rigid body at
     its static state beside it; returns (t, q_modal, z_rigid)."""
     omega, drive = 2 * np.pi * 50.0, 2 * np.pi * 10.0
@@ -55,7 +56,7 @@ def run_oscillator(step, spectral_radius=0.9):
     integrate_coupled([RigidBodySpec(mass, (10.0, 20.0, 30.0), (-9.81 * mass / stiffness, 0.0, 0.0))],
                       [ModalBodySpec(np.array([omega]), np.zeros(1), np.zeros(1))], force,
                       lambda q, v, a, t: record.append((t, q[3], q[0])) or True, step, int(round(0.5 / step)),
-                      spectral_radius=spectral_radius)
+                      spectral_radius=spectral_radius, integrator=integrator)
     t, modal, rigid = np.array(record).T
     exact = (np.sin(drive * t) - drive / omega * np.sin(omega * t)) / (omega**2 - drive**2)
     return t, modal - exact, rigid + 9.81 * mass / stiffness, exact
@@ -70,6 +71,18 @@ def test_modal_oscillator_converges_to_its_analytic_response():
     scale = np.max(np.abs(exact))
     assert np.max(np.abs(error_coarse)) < 1e-2 * scale
     assert 3.0 < np.max(np.abs(error_coarse)) / np.max(np.abs(error_fine)) < 5.0
+    assert np.max(np.abs(rigid)) < 1e-12
+
+
+def test_rk4_oscillator_converges_at_fourth_order():
+    """Exudyn's RK44: the error over 25 periods falls ~16x per halving of the step (12-20 allows for the
+    higher-order terms) and is < 1e-3 of the response at h = 5e-4 s (measured 1.5e-4; generalized-alpha
+    leaves 2.5e-3 at a fifth of that step)."""
+    _, error_coarse, rigid, exact = run_oscillator(5e-4, integrator="rk4")
+    _, error_fine, _, _ = run_oscillator(2.5e-4, integrator="rk4")
+    scale = np.max(np.abs(exact))
+    assert np.max(np.abs(error_coarse)) < 1e-3 * scale
+    assert 12.0 < np.max(np.abs(error_coarse)) / np.max(np.abs(error_fine)) < 20.0
     assert np.max(np.abs(rigid)) < 1e-12
 
 

@@ -9,7 +9,10 @@
    (b) the frequency solver with the time integrator's own steady-state symbols (GL symbol of the FD laws,
        generalized-alpha symbols of velocity and acceleration, `integrator_symbols`): the same discrete
        system, so only round-off, Newton tolerance and transients are left;
-   and (a) again at half the step, to show how the discretisation error shrinks.
+   and (a) again at half the step, to show how the discretisation error shrinks. Then the same at the
+   default step with the fourth-order option: explicit RK4 with the second-order BDF2 discretisation of the
+   FD laws (`ACCURATE`), against (a) and against (b') the frequency solver with the BDF2 symbol and exact
+   time derivatives (so that RK4's own error is left).
 2. Random (linear): a long history under the German spectrum; Welch PSDs (Hann, 50 % overlap) against the
    pseudo-excitation PSDs, with the chi-square 95 % band of the Welch estimate; the fraction of frequency
    bins from 5 Hz to 3 kHz inside the band.
@@ -38,26 +41,53 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from cvts_mbs import plotting  # noqa: E402
-from cvts_mbs.crosscheck import CHANNELS, linear_crosscheck, octave_band_ratios, random_crosscheck  # noqa: E402
+from cvts_mbs.crosscheck import (CHANNELS, SIGNIFICANT, frequency_frfs, frf_errors,  # noqa: E402
+                                 linear_crosscheck, octave_band_ratios, random_crosscheck)
 from cvts_mbs.io import write_json  # noqa: E402
 from cvts_mbs.model import build_model, load_scenario  # noqa: E402
 
 
-def plot_frfs(linear, folder):
+#: The fourth-order configuration: (integrator, FD scheme) of `cvts_mbs.solvers.time_domain.simulate`.
+ACCURATE = ("rk4", "bdf2")
+#: The target of the FRF comparison to 2 kHz: relative magnitude error and phase error (deg).
+FRF_TARGET = (0.02, 2.0)
+
+
+def run_label(run):
+    return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s"
+
+
+def plot_frfs(runs, folder):
+    """Per output: |H| of the frequency solver and of each run (first channel), and each run's magnitude and
+    phase error against the frequency solver over all channels' significant lines, with the target."""
     plt = plotting.pyplot()
 
+    lines = runs[0]["lines_hz"]
     for name in CHANNELS:
-        fig, (ax_mag, ax_phase) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        lines = linear["lines_hz"]
-        for label, data, style in (("frequency solver", linear["continuous"][name][:, 0], "-"),
-                                   ("time domain (FFT)", linear["time_domain"][name][:, 0], "."),
-                                   ("frequency solver, integrator symbols", linear["discrete"][name][:, 0], ":")):
-            ax_mag.loglog(lines, np.abs(data), style, label=label, ms=3)
-            ax_phase.semilogx(lines, np.degrees(np.angle(data)), style, ms=3)
-        ax_mag.set(ylabel=f"|{name}| per m", title=f"{name}, first channel")
-        ax_phase.set(xlabel="frequency (Hz)", ylabel="phase (deg)")
-        ax_mag.legend(fontsize=8)
-        ax_mag.grid(True, which="both", alpha=0.3)
+        fig, (ax_mag, ax_err, ax_phase) = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+        reference = runs[0]["continuous"][name]
+        significant = np.abs(reference) >= SIGNIFICANT * np.abs(reference).max()
+        ax_mag.loglog(lines, np.abs(reference[:, 0]), "k-", lw=1, label="frequency solver")
+        shown = significant.any(axis=1)
+
+        def worst(error):   # largest over the significant channels of each line
+            return np.where(significant, error, 0.0)[shown].max(axis=1)
+
+        for k, run in enumerate(runs):
+            ratio = run["time_domain"][name] / reference
+            ax_mag.loglog(lines, np.abs(run["time_domain"][name][:, 0]), ".", ms=3, color=f"C{k}",
+                          label=f"time domain: {run_label(run)}")
+            ax_err.semilogy(lines[shown], 100 * worst(np.abs(np.abs(ratio) - 1)), ".", ms=3, color=f"C{k}")
+            ax_phase.semilogy(lines[shown], worst(np.abs(np.degrees(np.angle(ratio)))), ".", ms=3, color=f"C{k}")
+        ax_err.axhline(100 * FRF_TARGET[0], color="0.4", ls="--", lw=1, label="target")
+        ax_phase.axhline(FRF_TARGET[1], color="0.4", ls="--", lw=1)
+        ax_mag.set(ylabel=f"|{name}| per m", title=f"{name}: time domain (FFT) against the frequency solver")
+        ax_err.set(ylabel="magnitude error (%)")
+        ax_phase.set(xlabel="frequency (Hz)", ylabel="phase error (deg)", xscale="log")
+        ax_mag.legend(fontsize=7)
+        ax_err.legend(fontsize=7)
+        for ax in (ax_mag, ax_err, ax_phase):
+            ax.grid(True, which="both", alpha=0.3)
         fig.tight_layout()
         plotting.save_figure(fig, folder / f"frf_{name}.png", dpi=130)
 
@@ -97,15 +127,23 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     model = build_model(load_scenario(args.scenario, rail_model=args.rail, support=args.support))
     summary = {"scenario": args.scenario, "rail": args.rail, "support": args.support, "step_s": args.step}
-    linear = linear_crosscheck(model, args.step, args.period, args.periods, 2000.0)
-    half = linear_crosscheck(model, args.step / 2, args.period, args.periods, 2000.0)
-    plot_frfs(linear, args.out)
-    summary["frf"] = {"errors_vs_frequency_solver": linear["errors_continuous"],
-                      "errors_vs_discrete_frequency_solver": linear["errors_discrete"],
-                      "errors_vs_frequency_solver_half_step": half["errors_continuous"],
-                      "wall_time_s": linear["wall_time_s"], "lines": int(linear["lines_hz"].size)}
-    summary["max_frf_magnitude_error"] = {k: v["magnitude"] for k, v in linear["errors_continuous"].items()}
-    summary["max_frf_phase_error_deg"] = {k: v["phase_deg"] for k, v in linear["errors_continuous"].items()}
+    runs = [linear_crosscheck(model, step, args.period, args.periods, 2000.0, integrator=integrator, scheme=scheme)
+            for step, integrator, scheme in ((args.step, *ACCURATE), (args.step, "generalized-alpha", "gl"),
+                                             (args.step / 2, "generalized-alpha", "gl"))]
+    plot_frfs(runs, args.out)
+    summary["frf"] = {"lines": int(runs[0]["lines_hz"].size), "target": list(FRF_TARGET), "runs": [
+        {"integrator": run["integrator"], "scheme": run["scheme"], "step_s": run["step_s"],
+         "errors_vs_frequency_solver": run["errors_continuous"],
+         "errors_vs_discrete_frequency_solver": run["errors_discrete"], "wall_time_s": run["wall_time_s"]}
+        for run in runs]}
+    # the FD schemes' symbols alone (exact time derivatives) against the continuous law, at the step
+    summary["frf"]["fd_scheme_alone"] = {
+        scheme: frf_errors(frequency_frfs(model, runs[0]["lines_hz"], args.step, scheme), runs[0]["continuous"],
+                           runs[0]["lines_hz"], 2000.0) for scheme in ("gl", "bdf2")}
+    # the headline: the fourth-order option at the default step
+    summary["frf_configuration"] = {"integrator": ACCURATE[0], "scheme": ACCURATE[1], "step_s": args.step}
+    summary["max_frf_magnitude_error"] = {k: v["magnitude"] for k, v in runs[0]["errors_continuous"].items()}
+    summary["max_frf_phase_error_deg"] = {k: v["phase_deg"] for k, v in runs[0]["errors_continuous"].items()}
     if not args.skip_random:
         linear_random = random_crosscheck(model, args.step, args.random_duration, False, "linear")
         plot_psds(linear_random, args.out, "psd_random.png")
@@ -122,11 +160,11 @@ def main(argv=None):
     write_json(args.out / "crosscheck.json", summary)
     if args.json:
         write_json(args.json, summary)
-    for label, errors in (("vs frequency solver", linear["errors_continuous"]),
-                          ("vs discrete frequency solver", linear["errors_discrete"]),
-                          ("half step vs frequency solver", half["errors_continuous"])):
-        print(label + ": " + ", ".join(f"{k} {100 * v['magnitude']:.3g} % / {v['phase_deg']:.3g} deg"
-                                       for k, v in errors.items()))
+    for run in runs:
+        for label, errors in (("vs frequency solver", run["errors_continuous"]),
+                              ("vs discrete frequency solver", run["errors_discrete"])):
+            print(f"{run_label(run)}, {label}: " + ", ".join(f"{k} {100 * v['magnitude']:.3g} % / {v['phase_deg']:.3g} deg"
+                                                             for k, v in errors.items()))
     if "fraction_in_band" in summary:
         print(f"random: fraction of bins in the 95 % band {summary['fraction_in_band']:.3f}")
 

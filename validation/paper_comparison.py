@@ -669,8 +669,6 @@ def report_markdown(summary, report_dir):
 
 #: Output of validation/crosscheck.py that the report's last section reads.
 CROSSCHECK_SUMMARY = HERE / "output" / "crosscheck" / "crosscheck.json"
-#: The issue's FRF target: relative magnitude and phase (deg) error to 2 kHz.
-FRF_TARGET = (0.02, 2.0)
 #: Names of the cross-check outputs in the report.
 CROSSCHECK_NAMES = {"wheel_rail_force": "wheel-rail force", "bogie_acc": "bogie acceleration",
                     "wheelset_acc": "wheelset acceleration", "rail_acc": "rail acceleration"}
@@ -683,47 +681,67 @@ def crosscheck_section(path, report_dir):
     if not Path(path).exists():
         return head + ["Not run yet: `python validation/crosscheck.py` writes the summary this section reads.", ""]
     x = json.loads(Path(path).read_text())
-    frf, h = x["frf"], x["step_s"]
-    period_error = (2 * np.pi * 2000.0 * h) ** 2 / 12
+    frf = x["frf"]
+    runs, (target_magnitude, target_phase) = frf["runs"], frf["target"]
     folder = os.path.relpath(Path(path).parent, report_dir)
+
+    def label(run):
+        return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s"
 
     def meeting(errors):
         names = [label for name, label in CROSSCHECK_NAMES.items()
-                 if errors[name]["magnitude"] <= FRF_TARGET[0] and errors[name]["phase_deg"] <= FRF_TARGET[1]]
+                 if errors[name]["magnitude"] <= target_magnitude and errors[name]["phase_deg"] <= target_phase]
         return ", ".join(names) or "none"
 
     def cell(errors, name):
         e = errors[name]
         return f"{100 * e['magnitude']:.3g} % / {e['phase_deg']:.3g} deg"
 
+    def alone(scheme):   # the FD scheme's symbol with exact time derivatives, at the first run's step
+        errors = frf["fd_scheme_alone"][scheme]
+        worst = max(CROSSCHECK_NAMES, key=lambda name: errors[name]["magnitude"])
+        return (f"{cell(errors, worst)} ({CROSSCHECK_NAMES[worst]}; largest phase "
+                f"{max(e['phase_deg'] for e in errors.values()):.3g} deg) at h = {runs[0]['step_s']:g} s")
+
+    def table(key):
+        return (["| output | " + " | ".join(label(run) for run in runs) + " |", "|---" * (len(runs) + 1) + "|"]
+                + [f"| {name_label} | " + " | ".join(cell(run[key], name) for run in runs) + " |"
+                   for name, name_label in CROSSCHECK_NAMES.items()])
+
     lines = head + [
-        f"`validation/crosscheck.py`: the {x['rail']} rail on {x['support']} pads (the short default model), "
-        f"generalized-alpha (rho_inf 0.9), h = {h:g} s. Linear FRFs: Berg friction off and Hertz linearised in "
-        f"both solvers; a periodic multisine irregularity ({frf['lines']} lines to 2 kHz) brought to its "
-        "periodic steady state; FFT of the last period against the frequency solver. Largest magnitude / phase "
-        "error over the lines (channels below 1e-3 of their maximum left out):",
+        f"`validation/crosscheck.py`: the {x['rail']} rail on {x['support']} pads (the short default model). "
+        "Linear FRFs: Berg friction off and Hertz linearised in both solvers; a periodic multisine irregularity "
+        f"({frf['lines']} lines to 2 kHz) brought to its periodic steady state; FFT of the last period against "
+        "the frequency solver. Each run names its time integrator (generalized-alpha, rho_inf 0.9, the default; "
+        "or the explicit classical RK4), the discretisation of the FD laws (GL, first order, the default; or "
+        "BDF2, second order) and the step. Largest magnitude / phase error over the lines (channels below 1e-3 "
+        "of their maximum left out), against the frequency solver as the paper writes it (i omega, "
+        "(i omega)^alpha):",
         "",
-        f"| output | vs frequency solver, h = {h:g} s | h = {h / 2:g} s | vs the same discrete system "
-        f"(integrator symbols), h = {h:g} s |",
-        "|---|---|---|---|",
-    ]
-    lines += [f"| {label} | {cell(frf['errors_vs_frequency_solver'], name)} | "
-              f"{cell(frf['errors_vs_frequency_solver_half_step'], name)} | "
-              f"{cell(frf['errors_vs_discrete_frequency_solver'], name)} |" for name, label in CROSSCHECK_NAMES.items()]
-    lines += [
+        *table("errors_vs_frequency_solver"),
         "",
-        "The last column separates the model from the discretisation: the frequency solver evaluated with the "
-        "time integrator's own steady-state symbols (the GL symbol of the FD laws, generalized-alpha's symbols "
-        "of velocity and acceleration) reproduces the time-domain FRFs to round-off, Newton tolerance and the "
-        "transient left in the record. The rest is the integrator's discretisation error, second order in h "
-        f"(compare the two steps): generalized-alpha's relative period error (omega h)^2 / 12 is "
-        f"{100 * period_error:.2g} % at 2 kHz with h = {h:g} s; a resonance with damping ratio zeta shifted by d "
-        f"changes |H| on its flanks by up to d / (2 zeta), {100 * period_error / 0.02:.2g} % for the elastic "
-        "wheelset modes (zeta = 1 %, an assumption of the wheelset file); the rail's worst "
-        "lines sit at the antiresonances of its point receptance (relative error of a near-zero). The target "
-        f"of {100 * FRF_TARGET[0]:g} % / {FRF_TARGET[1]:g} deg to 2 kHz is met at h = {h:g} s by: "
-        f"{meeting(frf['errors_vs_frequency_solver'])}; at h = {h / 2:g} s by: "
-        f"{meeting(frf['errors_vs_frequency_solver_half_step'])}.",
+        f"Target {100 * target_magnitude:g} % / {target_phase:g} deg to 2 kHz, met by: "
+        + "; ".join(f"{label(run)}: {meeting(run['errors_vs_frequency_solver'])}" for run in runs) + ".",
+        "",
+        "Against the frequency solver with the run's own discrete symbols (generalized-alpha: the FD scheme's "
+        "symbol and the integrator's steady-state symbols of velocity and acceleration, i.e. the same discrete "
+        "system; RK4: the FD scheme's symbol with exact time derivatives, so that RK4's own error is left):",
+        "",
+        *table("errors_vs_discrete_frequency_solver"),
+        "",
+        "What limits each configuration. Generalized-alpha reproduces its discrete system to round-off, Newton "
+        "tolerance and the transient left in the record; the rest is discretisation error of two kinds. The GL "
+        "symbol ((1 - e^(-i omega h)) / h)^alpha has the relative error alpha omega h / 2 (first order; 1.9 % "
+        "of the pads' FD part at 2 kHz, alpha = 0.3, h = 1e-5 s): on its own, with exact time derivatives, it "
+        f"leaves {alone('gl')}; BDF2's alone leaves {alone('bdf2')}. Generalized-alpha's relative period error "
+        "(omega h)^2 / 12 (0.13 % at 2 kHz) shifts each resonance; on the flanks of a resonance with damping "
+        "ratio zeta a shift d changes |H| by up to d / (2 zeta), 6.6 % for the elastic wheelset modes "
+        "(zeta = 1 %, an assumption of the wheelset file), and the rail's worst lines sit at the antiresonances "
+        "of its point receptance. Both are second order or worse in h (compare the two generalized-alpha "
+        "steps). RK4 is fourth order in the integrator, BDF2's symbol error is alpha (omega h)^2 / 3 (0.16 % of "
+        "the FD part at 2 kHz), and the RK4 stages between the steps see the FD laws with their history "
+        "interpolated linearly (second order, on the history term only): that configuration is the one to use "
+        "where the FRFs must hold to 2 kHz at h = 1e-5 s.",
         "",
     ]
     if "fraction_in_band" in x:

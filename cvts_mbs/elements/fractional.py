@@ -65,15 +65,25 @@ class ZenerStepper:
                 lambda count: gl_weights(columns, count), n, int(window) if memory == "short" else None
             )
         self._prefilter = None
+        self._offset = 0.0
         if scheme.taps is not None:
             taps = scheme.taps(columns)
             self._taps = taps
             self._prefilter = _ExactSum(lambda count: taps[:count], n, len(taps) - 1)
         self._update()
 
-    def force(self, x):
-        """Trial force F_n (N, shape (n_elements,)) for displacement x (m) at the current step."""
-        return self._f0 + (self._gain * (x - self._x0) + self._offset)
+    def force(self, x, fraction=1.0):
+        """Trial force (N, shape (n_elements,)) for displacement x (m) at t_{n−1} + fraction h.
+
+        fraction = 1 is the step's own time t_n. Inside the step (the stages of an explicit
+        Runge-Kutta step) the history sum is that of the past values interpolated linearly to the
+        shifted times t − j h, which is (1 − fraction) H_{n−1} + fraction H_n: the GL law at
+        off-grid times, with the O(h²) error of the interpolation on the history term only.
+        """
+        if fraction == 1.0:
+            return self._f0 + (self._gain * (x - self._x0) + self._offset)
+        offset = self._previous_offset + fraction * (self._offset - self._previous_offset)
+        return self._f0 + (self._gain * (x - self._x0) + offset)
 
     def tangent(self, x=None):
         """dF_n/dx_n, N/m, shape (n_elements,); constant for this linear law (``x`` is not used)."""
@@ -109,6 +119,12 @@ class ZenerStepper:
             return
         x = np.broadcast_to(x.reshape(len(x), -1), (len(x), self.n_elements))
         force = np.broadcast_to(force.reshape(len(x), -1), x.shape)
+        if len(x) > 1:   # the last row on its own: `force`'s fraction needs the history before it
+            self._extend(x[:-1], force[:-1])
+        self._extend(x[-1:], force[-1:])
+
+    def _extend(self, x, force):
+        """Memory update of `load_history` for the rows x, force (m, n_elements)."""
         y = self._c * (x - self._x0) - self._a * (force - self._f0)
         if self._prefilter is not None:
             past = self._prefilter.rows
@@ -124,6 +140,7 @@ class ZenerStepper:
         if self._prefilter is not None:
             self._pre = self._prefilter.history()
             past = past + self._pre
+        self._previous_offset = self._offset
         self._offset = self._history_gain * past
 
 

@@ -53,12 +53,14 @@ class RubberStepper:
     """Sum of a Zener stepper and (optionally) a Berg stepper sharing the displacement."""
 
     def __init__(self, element, dt, memory, x0, n_elements, options):
-        self.parts = [element.zener.stepper(dt, memory=memory, x0=x0, n_elements=n_elements, **options)]
+        self.zener = element.zener.stepper(dt, memory=memory, x0=x0, n_elements=n_elements, **options)
+        self.parts = [self.zener]
         if element.friction is not None:
             self.parts.append(element.friction.stepper(x0=x0, n_elements=n_elements))
 
-    def force(self, x):
-        return sum(part.force(x) for part in self.parts)
+    def force(self, x, fraction=1.0):
+        """Trial force at t_{n−1} + fraction h (`ZenerStepper.force`; the Berg law is rate-independent)."""
+        return self.zener.force(x, fraction) + sum(part.force(x) for part in self.parts[1:])
 
     def tangent(self, x):
         return sum(part.tangent(x) for part in self.parts)

@@ -73,7 +73,12 @@ def run_command(args):
 
 
 #: Keys of a scenario's ``[simulation]`` table (defaults of ``cvts-mbs simulate``).
-SIMULATION_KEYS = ("duration_s", "step_s", "seed", "record_every", "irregularity", "newton_tolerances")
+SIMULATION_KEYS = ("duration_s", "step_s", "seed", "record_every", "irregularity", "newton_tolerances",
+                   "integrator", "fd_scheme")
+#: Choices of the ``integrator`` and ``fd_scheme`` options, the first the default
+#: (`cvts_mbs.solvers.time_domain.simulate`).
+INTEGRATOR_CHOICES = ("generalized-alpha", "rk4")
+FD_SCHEME_CHOICES = ("gl", "bdf2")
 #: Step (s) and seed when neither the command line nor the scenario gives one.
 DEFAULT_STEP_S = 1e-5
 DEFAULT_SEED = 1
@@ -98,6 +103,12 @@ def register_simulate(subparsers):
     parser.add_argument("--newton-tolerances", type=float, nargs=2, metavar=("RELATIVE", "ABSOLUTE_N"),
                         help="Newton tolerances (default: scenario, else %g %g; outputs more than ~120 dB below "
                              "their peak need tighter ones)" % NEWTON_TOLERANCES)
+    parser.add_argument("--integrator", choices=INTEGRATOR_CHOICES,
+                        help="time integrator: implicit generalized-alpha (second order) or explicit RK4 (fourth "
+                             "order) (default: scenario, else generalized-alpha)")
+    parser.add_argument("--fd-scheme", choices=FD_SCHEME_CHOICES,
+                        help="discretisation of the FD laws: Grünwald-Letnikov (first order) or BDF2 (second "
+                             "order) (default: scenario, else gl)")
     parser.add_argument("--cache-dir", help="modal basis cache directory")
     parser.add_argument("--out", required=True, help="HDF5 results file")
     parser.add_argument("--json", dest="json_path", required=True, help="JSON summary")
@@ -107,11 +118,12 @@ def register_simulate(subparsers):
 
 
 def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record_every=None, irregularity=None,
-                       newton_tolerances=None):
+                       newton_tolerances=None, integrator=None, fd_scheme=None):
     """Run options: the given values, else the scenario's ``[simulation]`` table, else the defaults.
 
     Returns a dict with ``duration_s``, ``step_s``, ``seed``, ``record_every``, ``irregularity``
-    (bool) and ``newton_tolerances`` (relative, absolute N), validated; raises InputError naming the field.
+    (bool), ``newton_tolerances`` (relative, absolute N), ``integrator`` and ``fd_scheme``, validated;
+    raises InputError naming the field.
     """
     source = f"{Path(scenario.source_file).name}: simulation."
     table = dict(scenario.simulation)
@@ -144,6 +156,8 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
     if isinstance(value, (str, bytes)) or np.size(value) != 2:
         raise InputError(f"{name}: must be two numbers (relative, absolute N), got {value!r}")
     options["newton_tolerances"] = tuple(float(x) for x in checks.positive(name, value))
+    for key, given, choices in (("integrator", integrator, INTEGRATOR_CHOICES), ("fd_scheme", fd_scheme, FD_SCHEME_CHOICES)):
+        options[key] = checks.choice(*pick(key, given, choices[0]), choices)
     return options
 
 
@@ -174,7 +188,8 @@ def time_summary(result, defect_names=()):
     return {
         "scenario": meta["scenario"], "rail_model": meta["rail_model"], "wheelset_model": meta["wheelset_model"],
         "support": meta["support"], "speed_m_s": meta["speed_m_s"], "duration_s": meta["duration_s"],
-        "step_s": meta["step_s"], "record_every": meta["record_every"], "friction": meta["friction"],
+        "step_s": meta["step_s"], "integrator": meta.get("integrator"), "fd_scheme": meta.get("scheme"),
+        "record_every": meta["record_every"], "friction": meta["friction"],
         "seed": meta.get("seed"), "irregularity": meta.get("irregularity"), "defects": list(defect_names),
         "status": result.status, "steps": meta["steps"], "recorded_steps": int(result.time_s.size),
         "simulated_time_s": float(result.time_s[-1]) if result.time_s.size else 0.0,
@@ -201,7 +216,8 @@ def run_simulate(args):
     started = time.perf_counter()
     scenario = load_scenario(args.scenario, rail_model=args.rail, wheelset_model=args.wheelset, support=args.support)
     options = simulation_options(scenario, args.duration, args.dt, args.seed, args.record_every,
-                                 False if args.no_irregularity else None, args.newton_tolerances)
+                                 False if args.no_irregularity else None, args.newton_tolerances, args.integrator,
+                                 args.fd_scheme)
     radius = load_wheelset(scenario.vehicle.wheelset).wheel_radius_m
     defects = load_defects(scenario.defects, radius, names=args.defects,
                            source=f"{Path(scenario.source_file).name}: ")
@@ -210,8 +226,8 @@ def run_simulate(args):
     profile = random_profile(model, options["duration_s"], options["seed"]) if options["irregularity"] else None
     result = simulate(model, options["duration_s"], options["step_s"], profile=profile, defects=defects,
                       friction=not args.no_friction, record_every=options["record_every"], progress=args.progress,
-                      newton_tolerances=options["newton_tolerances"],
-                      metadata={"scenario_file": scenario.source_file, "irregularity": options["irregularity"],
+                      newton_tolerances=options["newton_tolerances"], integrator=options["integrator"],
+                      scheme=options["fd_scheme"], metadata={"scenario_file": scenario.source_file, "irregularity": options["irregularity"],
                                 "seed": options["seed"] if options["irregularity"] else None,
                                 "defects": [d for d in scenario.defects if d["name"] in names]})
     write_time_results(args.out, result)

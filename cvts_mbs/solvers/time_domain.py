@@ -58,13 +58,18 @@ class CoupledForces:
     model : CoupledModel
     static_q : (n_q,) coordinates of the static equilibrium (`cvts_mbs.model.static_equilibrium`)
     step_s : time step h, s (GL memory of the FD laws)
-    contact_input : (n_steps + 1, 8) irregularity at the contacts at t = k h, m (`contact_inputs`)
+    contact_input : (n_samples, 8) irregularity at the contacts at t = k ``input_step_s``, m
+        (`contact_inputs`)
     friction : Berg friction on (primary suspension and pads) or off
     memory : GL memory mode of the FD laws (`cvts_mbs.elements.grunwald`: "fast", "full", "short")
     contact : "nonlinear" (Hertz with loss of contact) or "linear" (linearised about the static loads, as
         the frequency solver; for linear cross-checks)
     scheme : time discretisation of the FD laws, "gl" (Grünwald-Letnikov, first order) or "bdf2" (second
         order; `cvts_mbs.elements.grunwald`)
+    input_step_s : spacing of ``contact_input``, s (default h; h / 2 for the half-step stages of RK4)
+
+    Trial states may lie inside the step (t_{n-1} < t < t_n, explicit Runge-Kutta stages): the FD laws
+    are then evaluated at that time (`ZenerStepper.force`'s fraction), the irregularity interpolated.
 
     The generalized forces exclude the modal bodies' own ``omega^2 q`` and modal damping (the bodies carry
     them); they include the vehicle's longitudinal coupling stiffness and gravity. Both rails share one
@@ -74,14 +79,16 @@ class CoupledForces:
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
-                 scheme="gl"):
+                 scheme="gl", input_step_s=None):
         from ..elements.contact import LinearisedContact
 
         groups = model.groups
         self.step_s = float(checks.positive("step_s", step_s))
+        self.input_step_s = self.step_s if input_step_s is None else float(checks.positive("input_step_s", input_step_s))
         self.contact_input = np.asarray(contact_input, dtype=float)
         if self.contact_input.ndim != 2 or self.contact_input.shape[1] != 8:
-            raise InputError(f"contact_input: expected shape (n_steps + 1, 8), got {self.contact_input.shape}")
+            raise InputError(f"contact_input: expected shape (n_samples, 8), got {self.contact_input.shape}")
+        self.committed_steps = 0
         q0 = np.asarray(static_q, dtype=float)
         blocks = model.blocks
         self.vehicle = blocks["vehicle"]
@@ -159,8 +166,8 @@ class CoupledForces:
 
     # ------------------------------------------------------------------------------------------
     def irregularity(self, t):
-        """(8,) contact input at time t, m (linear between the tabulated steps)."""
-        position = t / self.step_s
+        """(8,) contact input at time t, m (linear between the tabulated samples)."""
+        position = t / self.input_step_s
         k = int(np.floor(position + 1e-9))
         if k >= self.contact_input.shape[0] - 1:
             return self.contact_input[-1]
@@ -183,6 +190,12 @@ class CoupledForces:
         last = self._last
         if last is not None and last[0] == t and np.array_equal(last[1], q) and np.array_equal(last[2], v):
             return last[3], last[4]
+        fraction = t / self.step_s - self.committed_steps   # of the step, 1 at its end
+        if abs(fraction - 1.0) < 1e-6:
+            fraction = 1.0
+        elif not -1e-6 < fraction < 1.0:
+            raise SolverError(f"time integration: force at t = {t:.6g} s outside the step after the "
+                              f"{self.committed_steps} committed ones (a step was not committed)")
         d = self._rail_products(q)
         side = self.side_rows @ q[self.side]
         rate_side = self.secondary_rate_rows @ v[self.side]
@@ -191,10 +204,10 @@ class CoupledForces:
         d["contacts"] = side[n_s + n_p:] + d["top"] + self.irregularity(t)
         rail_rate = -(self.damper_shapes @ v[self.rails].reshape(2, self.n_r).T).T.ravel()
         f = {"secondary": self.secondary.stiffness * d["secondary"] + self.secondary.damping * rate_side,
-             "primary": self.primary.force(d["primary"]),
+             "primary": self.primary.force(d["primary"], fraction),
              "contacts": self.hertz.force(d["contacts"]),
              "dampers": self.damping * rail_rate,
-             "pad_modal": self.pad_zener.force(d["pad_modal"]),
+             "pad_modal": self.pad_zener.force(d["pad_modal"], fraction),
              "pad_friction": (self.pad_friction.force(d["pad_mean"]) if self.pad_friction is not None
                               else np.zeros(2 * self.n_pads))}
         self._last = (t, q, v, d, f)
@@ -227,6 +240,7 @@ class CoupledForces:
             pads = self.pad_output.commit(mean)
             if self.pad_friction is not None:
                 pads = pads + self.pad_friction.commit(mean)
+            self.committed_steps += 1
             self._last = None
         else:
             pads = self.pad_output.force(mean) + f["pad_friction"]
@@ -412,7 +426,7 @@ def check_step(model, step_s):
 
 def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=True, memory="fast",
              record_every=1, progress=True, spectral_radius=0.9, fade_in_s=FADE_IN_S, contact="nonlinear",
-             newton_tolerances=NEWTON_TOLERANCES, scheme="gl", metadata=None):
+             newton_tolerances=NEWTON_TOLERANCES, scheme="gl", integrator="generalized-alpha", metadata=None):
     """Integrate the coupled model from its static equilibrium over ``duration_s``.
 
     Parameters
@@ -430,6 +444,9 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     contact : "nonlinear" Hertz or "linear" (linearised about the static loads)
     newton_tolerances : (relative, absolute N) Newton tolerances (`integrate_coupled`)
     scheme : time discretisation of the FD laws ("gl" first order, "bdf2" second order)
+    integrator : "generalized-alpha" (implicit, second order: the default) or "rk4" (explicit classical
+        Runge-Kutta, fourth order; its half-step stages see the FD laws at off-grid times,
+        `ZenerStepper.force`, and the irregularity sampled at h / 2); `cvts_mbs.exudyn_adapter.INTEGRATORS`
     metadata : extra entries for the result's metadata (scenario file, seed, ...)
 
     Returns
@@ -440,21 +457,24 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     """
     from importlib.metadata import version
 
-    from ..exudyn_adapter import integrate_coupled
+    from ..exudyn_adapter import INTEGRATORS, integrate_coupled
     from ..model import static_equilibrium
 
     duration = float(checks.positive("duration_s", duration_s))
     step = float(checks.positive("step_s", step_s))
     every = int(checks.positive("record_every", record_every))
+    checks.choice("integrator", integrator, INTEGRATORS)
     check_step(model, step)
     n_steps = int(round(duration / step))
     if n_steps < 1:
         raise InputError(f"duration_s: must be at least one step ({step:g} s), got {duration:g}")
     started = time.perf_counter()
     state = static_equilibrium(model)
-    times = np.arange(n_steps + 1) * step
+    samples_per_step = 2 if integrator == "rk4" else 1
+    times = np.arange(samples_per_step * n_steps + 1) * (step / samples_per_step)
     inputs = contact_inputs(model, times, profile, defects, fade_in_s=fade_in_s)
-    forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme)
+    forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
+                           input_step_s=step / samples_per_step)
     recorder = _Recorder(model, forces, n_steps, every, progress)
     recorder.initial(state.q)
     status = "completed"
@@ -462,7 +482,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
         integrate_coupled(_rigid_specs(model, state.q), _modal_specs(model, state.q), forces, recorder,
                           step, n_steps, spectral_radius=spectral_radius,
                           relative_tolerance=newton_tolerances[0], absolute_tolerance=newton_tolerances[1],
-                          jacobian_diagonal=forces.jacobian_diagonal(model))
+                          jacobian_diagonal=forces.jacobian_diagonal(model), integrator=integrator)
     except SolverError as error:
         status = str(error)
     wall = time.perf_counter() - started
@@ -471,6 +491,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
             "speed_m_s": model.scenario.speed_m_s, "step_s": step, "duration_s": duration, "steps": recorder.step,
             "record_every": every, "fade_in_s": fade_in_s, "friction": bool(friction), "memory": memory,
             "contact": contact, "newton_tolerances": list(newton_tolerances), "scheme": scheme,
+            "integrator": integrator,
             "spectral_radius": spectral_radius,
             "static_wheel_load_N": state.wheel_loads_N.tolist(), "wall_time_s": wall, "status": status,
             "versions": {name: version(name) for name in ("cvts-mbs", "exudyn", "numpy", "scipy")},
