@@ -253,6 +253,8 @@ class _Job:
         self.time_result = result = simulate(
             self.model, options["duration_s"], options["step_s"], profile=profile, friction=True,
             record_every=options["record_every"], progress=self.progress,
+            newton_tolerances=options["newton_tolerances"], integrator=options["integrator"],
+            scheme=options["fd_scheme"],
             metadata={"scenario_file": self.scenario.source_file, "irregularity": True, "seed": options["seed"],
                       "defects": []})
         write_time_results(self.written(self.out / "time.h5"), result)
@@ -290,9 +292,11 @@ class _Job:
 
         period, periods, f_max = self.crosscheck_lengths
         self.linear = linear = linear_crosscheck(self.model, self.options["step_s"], period, periods, f_max,
-                                                 progress=self.progress)
+                                                 progress=self.progress, integrator=self.options["integrator"],
+                                                 scheme=self.options["fd_scheme"])
         self.summary["crosscheck"] = {
             "period_s": period, "periods": periods, "f_max_hz": f_max, "lines": int(linear["lines_hz"].size),
+            "integrator": linear["integrator"], "fd_scheme": linear["scheme"], "step_s": linear["step_s"],
             "errors_vs_frequency_solver": linear["errors_continuous"],
             "errors_vs_discrete_frequency_solver": linear["errors_discrete"], "run_wall_time_s": linear["wall_time_s"]}
 
@@ -419,8 +423,9 @@ def summary_markdown(summary):
     if "crosscheck" in s:
         c = s["crosscheck"]
         lines += ["", f"Linear cross-check ({c['periods']} x {c['period_s']:g} s multisine, {c['lines']} lines to "
-                  f"{c['f_max_hz']:g} Hz): largest FRF error, magnitude / phase", "",
-                  "| output | vs frequency solver | vs frequency solver with the integrator's symbols |",
+                  f"{c['f_max_hz']:g} Hz; {c['integrator']}, FD scheme {c['fd_scheme']}, h = {c['step_s']:g} s): "
+                  "largest FRF error, magnitude / phase", "",
+                  "| output | vs frequency solver | vs frequency solver with the run's discrete symbols |",
                   "|---|---|---|"]
         for name in c["errors_vs_frequency_solver"]:
             a, b = c["errors_vs_frequency_solver"][name], c["errors_vs_discrete_frequency_solver"][name]

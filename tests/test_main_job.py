@@ -68,6 +68,9 @@ def test_the_job_writes_every_file_and_a_summary_that_agrees_with_them(job):
     np.testing.assert_array_equal(mat["psd_wheel_rail_force"], psd)
     assert mat["xc_time_rail_acc"].shape == mat["xc_continuous_rail_acc"].shape == (mat["xc_lines_hz"].size, 8)
     assert "| stage | wall time (s) |" in (out / "summary.md").read_text()
+    # the scenario's [simulation] options (none given: the defaults) reach both time-domain runs
+    assert result.metadata["integrator"] == summary["crosscheck"]["integrator"] == "generalized-alpha"
+    assert result.metadata["scheme"] == summary["crosscheck"]["fd_scheme"] == "gl"
 
 
 def test_the_random_comparison_is_a_fraction_with_a_chi_square_band(job):
