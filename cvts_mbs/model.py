@@ -221,7 +221,8 @@ class CoupledModel:
     mass : (n_q,) diagonal mass (kg, kg m^2, 1 for modal coordinates)
     stiffness, damping : (n_q, n_q) CSR structural stiffness and damping (vehicle longitudinal
         pitch springs; modal omega^2 and 2 zeta omega of rails and wheelsets)
-    gravity : (n_q,) generalised gravity force, N
+    gravity : (n_q,) generalised gravity force, N: vehicle, wheelsets, and the rails' weight lumped at the
+        pads (`rail_weight_per_pad_N`)
     groups : name -> ForceGroup (secondary, primary, pads, contacts)
     contact_positions_m : (4,) position of wheelsets 1-4 on the rail, m
     wheel_lags_m : (4,) distance of each wheelset behind wheelset 1, m
@@ -330,6 +331,16 @@ def pad_weights(basis, n_pads):
     return np.concatenate([np.full(n, 1.0 / n) for n in sizes])
 
 
+def rail_weight_per_pad_N(scenario):
+    """Weight of one rail shared equally by its pads, m' g L / n_pads, N: the rail's self-weight, lumped
+    at the pad nodes (with their shares), where its load path ends. (Spread along the rail instead, it
+    would add a bending between the pads of m' g d^4 / (384 EI) ~ 3 nm.)"""
+    from .modal.rails import load_rail
+
+    track = scenario.track
+    return load_rail(scenario.rail).mass_per_length_kg_m * GRAVITY_M_S2 * track.rail_length_m / track.n_pads
+
+
 def _scaled_element(element, shares):
     """The rubber element applied with share w_i at each node: b, c, F_max times w_i (Eq. 31-32)."""
     z = element.zener
@@ -418,6 +429,7 @@ def build_model(scenario, cache_dir=None):
     gravity[vehicle_block] = vehicle.gravity_force()
     for j in range(4):
         gravity[blocks[f"wheelset_{j}"]] = _modal_gravity(wheelset, "wheelset")
+    gravity += pad_rows.T @ (np.tile(shares, 2) * rail_weight_per_pad_N(scenario))
 
     n_sec = 4
     groups = {

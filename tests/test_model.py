@@ -9,17 +9,22 @@ import pytest
 
 from cvts_mbs import InputError
 from cvts_mbs.config import MODELS_DIR
-from cvts_mbs.model import analytic_wheel_load_N, build_model, load_scenario, static_equilibrium
+from cvts_mbs.model import analytic_wheel_load_N, build_model, load_scenario, rail_weight_per_pad_N, static_equilibrium
 
 SCENARIO = MODELS_DIR / "scenarios" / "refined_300kmh.toml"
 
 
 @pytest.fixture(scope="module")
-def beam_model(tmp_path_factory):
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def beam_model(cache):
     scenario = load_scenario("refined_300kmh", rail_model="beam", support="point")
     track = dataclasses.replace(scenario.track, beam_rail_modes_f_max_hz=2000.0)
     scenario = dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2000.0)
-    return build_model(scenario, cache_dir=tmp_path_factory.mktemp("cache"))
+    return build_model(scenario, cache_dir=cache)
 
 
 def test_static_wheel_loads_are_the_weight_share(beam_model):
@@ -32,9 +37,28 @@ def test_static_wheel_loads_are_the_weight_share(beam_model):
     np.testing.assert_allclose(state.forces["secondary"], vehicle.static_secondary_load_N(), rtol=1e-6)
     np.testing.assert_allclose(state.forces["primary"], vehicle.static_primary_load_N(), rtol=1e-4)
     # vertical balance of the track: the pads and the reactions of the pinned rail ends carry the
-    # 8 wheel loads; with wheels 2.4 m from the ends the ends hold the rail down by ~3 % (the
-    # end effect that the track-accuracy work removes)
-    assert state.forces["pads"].sum() == pytest.approx(state.wheel_loads_N.sum(), rel=5e-2)
+    # 8 wheel loads and the rails' weight; with wheels 2.4 m from the ends the ends hold the rail down
+    # by ~3 % (the end effect that the track-accuracy work removes)
+    rails = 2 * beam_model.scenario.track.n_pads * rail_weight_per_pad_N(beam_model.scenario)
+    assert state.forces["pads"].sum() == pytest.approx(state.wheel_loads_N.sum() + rails, rel=5e-2)
+
+
+def test_the_rails_weight_rests_on_the_pads(beam_model, cache, monkeypatch):
+    """The rails' self-weight (CHN60, 60.64 kg/m x 30.24 m over 48 pads: 374.8 N a pad) adds exactly that to
+    the static load of every pad away from the pinned rail ends (their share decays over a few pads) to
+    the modal truncation: 0.26 % with this model's modes to 2 kHz (a load right at a support is carried by
+    local deflection; 1e-4 with the scenario's 10 kHz), 5e-3 allowed. The wheel loads stay (1e-6)."""
+    scenario = beam_model.scenario
+    weight = rail_weight_per_pad_N(scenario)
+    assert weight == pytest.approx(60.64 * 9.81 * 30.24 / 48, rel=1e-9)
+    with_weight = static_equilibrium(beam_model)
+    monkeypatch.setattr("cvts_mbs.model.rail_weight_per_pad_N", lambda scenario: 0.0)
+    without = static_equilibrium(build_model(scenario, cache_dir=cache))
+    owners = beam_model.groups["pads"].owners
+    added = np.bincount(owners, with_weight.forces["pads"]) - np.bincount(owners, without.forces["pads"])
+    inner = np.r_[8:scenario.track.n_pads - 8, scenario.track.n_pads + 8:2 * scenario.track.n_pads - 8]
+    np.testing.assert_allclose(added[inner], weight, rtol=5e-3)
+    np.testing.assert_allclose(with_weight.wheel_loads_N, without.wheel_loads_N, rtol=1e-6)
 
 
 def test_hertz_approach_matches_closed_form(beam_model):
