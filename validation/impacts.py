@@ -33,7 +33,8 @@ joints"; Nielsen & Johansson 2000, Proc IMechE F 214:79, "Out-of-round railway w
 survey"). `LITERATURE` lists them without values: none is asserted; fill in a value with its page once
 checked against the paper.
 
-    python validation/impacts.py [--rail beam|solid] [--support point|surface] [--out validation/output/impacts]
+    python validation/impacts.py [--rail beam|solid] [--support point|surface] [--integrator generalized-alpha|rk4]
+        [--fd-scheme gl|bdf2] [--out validation/output/impacts]
 
 Writes ``impacts.json``, ``impacts_table.md``, per scenario ``<name>.h5`` and PNGs in ``<name>/``.
 Runtime: ~1 min with the beam rail and point support (2 x 5000 steps at ~3-4 ms; bases cached).
@@ -53,7 +54,7 @@ from cvts_mbs.modal.rails import load_rail
 from cvts_mbs.modal.wheelset import load_wheelset
 from cvts_mbs.model import build_model, load_scenario
 from cvts_mbs.results import write_time_results
-from cvts_mbs.solvers.cli import simulation_options, time_summary
+from cvts_mbs.solvers.cli import FD_SCHEME_CHOICES, INTEGRATOR_CHOICES, simulation_options, time_summary
 from cvts_mbs.solvers.time_domain import simulate
 
 SCENARIOS = ("wheel_flat_100kmh", "dipped_joint_200kmh")
@@ -119,13 +120,14 @@ def linear_dip_response(times_s, static_N, kinks, track):
 
 def run_scenario(name, args, out):
     scenario = load_scenario(name, rail_model=args.rail, support=args.support)
-    options = simulation_options(scenario)
+    options = simulation_options(scenario, integrator=args.integrator, fd_scheme=args.fd_scheme)
     radius = load_wheelset(scenario.vehicle.wheelset).wheel_radius_m
     defects = load_defects(scenario.defects, radius)
     model = build_model(scenario, cache_dir=args.cache_dir)
     started = time.perf_counter()
     result = simulate(model, options["duration_s"], options["step_s"], defects=defects,
-                      record_every=options["record_every"], progress=False, metadata={"scenario_file": scenario.source_file})
+                      record_every=options["record_every"], progress=False, integrator=options["integrator"],
+                      scheme=options["fd_scheme"], metadata={"scenario_file": scenario.source_file})
     wall = time.perf_counter() - started
     write_time_results(out / f"{name}.h5", result)
     plotting.time_histories(result, out / name, title=f"{name}: {scenario.rail_model} rail, {scenario.support} support")
@@ -161,6 +163,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rail", choices=("beam", "solid"), default="beam")
     parser.add_argument("--support", choices=("point", "surface"), default="point")
+    parser.add_argument("--integrator", choices=INTEGRATOR_CHOICES, help="default: the scenario's, else generalized-alpha")
+    parser.add_argument("--fd-scheme", choices=FD_SCHEME_CHOICES, help="default: the scenario's, else gl")
     parser.add_argument("--cache-dir")
     parser.add_argument("--out", default=str(Path(__file__).parent / "output" / "impacts"))
     args = parser.parse_args()
