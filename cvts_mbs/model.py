@@ -528,21 +528,28 @@ def static_equilibrium(model, tolerance=1e-10, max_iterations=50):
 
     The rubber elements act with their static stiffness b (FD laws apply to deviations from this
     state, friction starts at zero force). Returns a `StaticState`; stores ``static_force`` in the
-    model's groups.
+    model's groups. The iteration matrix is the tangent with the contacts linearised at the analytic
+    wheel load, factorised once (the Hertz law is the only nonlinearity; a chord iteration converges in
+    a few steps). The state is kept on the model and returned again while its gravity is unchanged.
     """
     import scipy.sparse.linalg as spla
 
+    key = (model.gravity.tobytes(), tolerance)
+    cached = getattr(model, "_static_state", None)
+    if cached is not None and cached[0] == key:
+        for group in model.groups.values():
+            group.static_force = cached[1].forces[group.name]
+        return cached[1]
     contacts = model.groups["contacts"]
     hertz = contacts.element
     load = analytic_wheel_load_N(model)
     q = np.zeros(model.n_q)
-    k_contact = hertz.linear_stiffness(np.full(8, load))
     linear = static_stiffness_matrix(model, np.zeros(8))
+    iteration = spla.splu((linear + gram(contacts.rows, hertz.linear_stiffness(np.full(8, load)))).tocsc())
     for _ in range(max_iterations):
         delta = contacts.rows @ q
         residual = linear @ q + contacts.rows.T @ hertz.force(delta) - model.gravity
-        tangent = (linear + gram(contacts.rows, np.where(delta > 0, hertz.tangent(delta), k_contact))).tocsc()
-        step = spla.spsolve(tangent, residual)
+        step = iteration.solve(residual)
         q = q - step
         if np.max(np.abs(step)) <= tolerance * max(np.max(np.abs(q)), 1e-12):
             break
@@ -559,4 +566,8 @@ def static_equilibrium(model, tolerance=1e-10, max_iterations=50):
             f = group.element.zener.b * d
         group.static_force = f
         forces[group.name] = f
-    return StaticState(q=q, forces=forces)
+    for array in [q, *forces.values()]:
+        array.flags.writeable = False       # shared by every caller
+    state = StaticState(q=q, forces=forces)
+    model._static_state = (key, state)
+    return state

@@ -108,3 +108,17 @@ def test_cli_bad_scenario_is_one_line(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "cvts_mbs.cli", "frequency", str(bad)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "speed_km_h" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_the_static_state_is_kept_while_the_gravity_is_unchanged(beam_model):
+    """A second call returns the same (read-only) state; another gravity gives a new solve."""
+    first = static_equilibrium(beam_model)
+    assert static_equilibrium(beam_model) is first and not first.q.flags.writeable
+    original = beam_model.gravity
+    try:
+        beam_model.gravity = 2 * original
+        doubled = static_equilibrium(beam_model)
+        assert doubled is not first and np.all(doubled.wheel_loads_N > 1.9 * first.wheel_loads_N)
+    finally:
+        beam_model.gravity = original
+    assert static_equilibrium(beam_model).wheel_loads_N == pytest.approx(first.wheel_loads_N, rel=1e-12)
