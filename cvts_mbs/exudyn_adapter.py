@@ -455,9 +455,10 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
         if newton and last_state[0] == t:    # Newton ends with the residual at the accepted state
             q, v = last_state[1], last_state[2]
         else:
-            q = np.fromiter(data.GetODE2Coordinates(), float)[global_order]
-            v = np.fromiter(data.GetODE2Coordinates_t(), float)[global_order]
-        a = np.fromiter(data.GetODE2Coordinates_tt(), float)[global_order]
+            # systemData returns numpy arrays (iterating them element by element costs ~40 ns per value)
+            q = np.asarray(data.GetODE2Coordinates())[global_order]
+            v = np.asarray(data.GetODE2Coordinates_t())[global_order]
+        a = np.asarray(data.GetODE2Coordinates_tt())[global_order]
         accepted[0] += 1
         try:
             return bool(post_step(q, v, a, t))
