@@ -128,8 +128,8 @@ def history_bytes(forces):
 
 def run(model, state, inputs, n_steps, engine, integrator):
     """Wall time of the steady stepping (s) and the recorded result of one engine."""
-    samples_per_step = 2 if integrator == "rk4" else 1
-    forces = td.CoupledForces(model, state.q, STEP, inputs, input_step_s=STEP / samples_per_step)
+    times = td.input_times(STEP, 1, integrator)
+    forces = td.CoupledForces(model, state.q, STEP, inputs, input_step_s=times[1] - times[0])
     recorder = td._Recorder(model, forces, n_steps, 1, progress=False)
     recorder.initial(state.q)
     stamps = []
@@ -168,9 +168,7 @@ def main(argv=None):
     state = static_equilibrium(model)
     n_steps = int(round(args.duration / STEP))
     profile = random_profile(model, 3 * n_steps * STEP, seed=1)
-    samples_per_step = 2 if args.integrator == "rk4" else 1
-    inputs = td.contact_inputs(model, np.arange(3 * samples_per_step * n_steps + 1) * (STEP / samples_per_step),
-                               profile)
+    inputs = td.contact_inputs(model, td.input_times(STEP, 3 * n_steps, args.integrator), profile)
     results = {}
     for engine in ("exudyn", "numpy"):
         started = time.perf_counter()

@@ -18,7 +18,9 @@ pitch, roll free), wheelsets and rails linear modal bodies (``ObjectGenericODE2`
 
 The force and history laws are evaluated for trial states any number of times per step; their
 histories (GL memory, Berg reference points) are committed once per accepted step, in the post-step
-hook. The start is the static equilibrium (`cvts_mbs.model.static_equilibrium`): the FD laws act on
+hook. The integrator is Exudyn's generalized-alpha (implicit, modified Newton; the default) or its
+classical RK4 (explicit; its stages inside the step see the FD laws with the history interpolated
+between the steps, `cvts_mbs.elements.fractional.ZenerStepper.force`). The start is the static equilibrium (`cvts_mbs.model.static_equilibrium`): the FD laws act on
 deviations from it, so on a smooth track the system stays at rest.
 """
 
@@ -252,6 +254,13 @@ class CoupledForces:
 FADE_IN_S = 0.05
 
 
+def input_times(step_s, n_steps, integrator="generalized-alpha"):
+    """Times (s) at which an integrator evaluates the forces over ``n_steps`` steps: the steps k h, and for
+    "rk4" also the half steps of its stages (spacing h / 2)."""
+    samples_per_step = 2 if integrator == "rk4" else 1
+    return np.arange(samples_per_step * n_steps + 1) * (step_s / samples_per_step)
+
+
 def contact_inputs(model, times_s, profile=None, defects=(), start_m=None, fade_in_s=FADE_IN_S):
     """Irregularity (n_t, 8) at the 8 contacts (wheelset j right, left at 2j, 2j + 1), m.
 
@@ -470,11 +479,10 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
         raise InputError(f"duration_s: must be at least one step ({step:g} s), got {duration:g}")
     started = time.perf_counter()
     state = static_equilibrium(model)
-    samples_per_step = 2 if integrator == "rk4" else 1
-    times = np.arange(samples_per_step * n_steps + 1) * (step / samples_per_step)
+    times = input_times(step, n_steps, integrator)
     inputs = contact_inputs(model, times, profile, defects, fade_in_s=fade_in_s)
     forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
-                           input_step_s=step / samples_per_step)
+                           input_step_s=times[1] - times[0])
     recorder = _Recorder(model, forces, n_steps, every, progress)
     recorder.initial(state.q)
     status = "completed"
