@@ -204,7 +204,8 @@ def test_steady_harmonic_response_matches_the_frequency_solver(small_model):
     np.testing.assert_allclose(time_domain, expected, rtol=5e-4)
 
 
-def test_non_finite_input_stops_the_run_and_keeps_the_results(small_model):
+@pytest.mark.parametrize("integrator", ["generalized-alpha", "rk4"])
+def test_non_finite_input_stops_the_run_and_keeps_the_results(small_model, integrator):
     """A NaN in the irregularity after 2 ms ends the run with a message; the steps before it are kept."""
     start = np.max(small_model.wheel_lags_m)
     speed = small_model.scenario.speed_m_s
@@ -212,7 +213,7 @@ def test_non_finite_input_stops_the_run_and_keeps_the_results(small_model):
     def broken(s):
         return np.where(s > start + 0.002 * speed, np.nan, 0.0)
 
-    result = simulate(small_model, 0.01, STEP, profile=broken, fade_in_s=0.0, progress=False)
+    result = simulate(small_model, 0.01, STEP, profile=broken, fade_in_s=0.0, progress=False, integrator=integrator)
     assert "non-finite" in result.status
     assert 0.0019 < result.time_s[-1] < 0.0021
     assert np.all(np.isfinite(result.force["wheel_rail"]))
