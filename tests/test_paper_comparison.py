@@ -186,5 +186,5 @@ def test_the_crosscheck_section_tabulates_the_summary_and_names_the_outputs_meet
             + f"; generalized-alpha, GL, h = 1e-05 s: {first}.") in text
     assert "| rk4, BDF2, h = 1e-05 s | generalized-alpha, GL, h = 1e-05 s |" in text
     assert f"| {first} | 1 % / 1 deg | 1 % / 1 deg |" in text
-    assert "leaves 5 % / 1 deg (bogie acceleration; largest phase 1 deg)" in text
+    assert "leaves up to 5 % (bogie acceleration) and 1 deg at h = 1e-05 s" in text
     assert "**0.970**" in text and "| 8 | +0.50 |" in text

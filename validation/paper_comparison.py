@@ -700,8 +700,8 @@ def crosscheck_section(path, report_dir):
     def alone(scheme):   # the FD scheme's symbol with exact time derivatives, at the first run's step
         errors = frf["fd_scheme_alone"][scheme]
         worst = max(CROSSCHECK_NAMES, key=lambda name: errors[name]["magnitude"])
-        return (f"{cell(errors, worst)} ({CROSSCHECK_NAMES[worst]}; largest phase "
-                f"{max(e['phase_deg'] for e in errors.values()):.3g} deg) at h = {runs[0]['step_s']:g} s")
+        return (f"up to {100 * errors[worst]['magnitude']:.3g} % ({CROSSCHECK_NAMES[worst]}) and "
+                f"{max(e['phase_deg'] for e in errors.values()):.3g} deg at h = {runs[0]['step_s']:g} s")
 
     def table(key):
         return (["| output | " + " | ".join(label(run) for run in runs) + " |", "|---" * (len(runs) + 1) + "|"]
@@ -737,8 +737,8 @@ def crosscheck_section(path, report_dir):
         "(omega h)^2 / 12 (0.13 % at 2 kHz) shifts each resonance; on the flanks of a resonance with damping "
         "ratio zeta a shift d changes |H| by up to d / (2 zeta), 6.6 % for the elastic wheelset modes "
         "(zeta = 1 %, an assumption of the wheelset file), and the rail's worst lines sit at the antiresonances "
-        "of its point receptance. Both are second order or worse in h (compare the two generalized-alpha "
-        "steps). RK4 is fourth order in the integrator, BDF2's symbol error is alpha (omega h)^2 / 3 (0.16 % of "
+        "of its point receptance. The GL error is first order in h, generalized-alpha's second (compare the "
+        "two generalized-alpha steps). RK4 is fourth order in the integrator, BDF2's symbol error is alpha (omega h)^2 / 3 (0.16 % of "
         "the FD part at 2 kHz), and the RK4 stages between the steps see the FD laws with their history "
         "interpolated linearly (second order, on the history term only): that configuration is the one to use "
         "where the FRFs must hold to 2 kHz at h = 1e-5 s.",
