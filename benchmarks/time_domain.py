@@ -128,8 +128,7 @@ def history_bytes(forces):
 
 def run(model, state, inputs, n_steps, engine, integrator):
     """Wall time of the steady stepping (s) and the recorded result of one engine."""
-    times = td.input_times(STEP, 1, integrator)
-    forces = td.CoupledForces(model, state.q, STEP, inputs, input_step_s=times[1] - times[0])
+    forces = td.CoupledForces(model, state.q, STEP, inputs, input_step_s=STEP / td.INPUT_SAMPLES_PER_STEP[integrator])
     recorder = td._Recorder(model, forces, n_steps, 1, progress=False)
     recorder.initial(state.q)
     stamps = []
@@ -161,7 +160,7 @@ def main(argv=None):
     parser.add_argument("--rail", default="solid", choices=("solid", "beam"))
     parser.add_argument("--support", default="surface", choices=("surface", "point"))
     parser.add_argument("--duration", type=float, default=0.01, help="simulated time per run, s")
-    parser.add_argument("--integrator", default="generalized-alpha", choices=("generalized-alpha", "rk4"))
+    parser.add_argument("--integrator", default="generalized-alpha", choices=tuple(td.INPUT_SAMPLES_PER_STEP))
     args = parser.parse_args(argv)
     scenario = load_scenario("refined_300kmh", rail_model=args.rail, support=args.support)
     model = build_model(scenario)

@@ -150,6 +150,11 @@ def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=No
     return {name: frf[name] for name in CHANNELS}
 
 
+def run_label(run):
+    """``"<integrator>, <FD scheme>, h = <step> s"`` of a `linear_crosscheck` result (or its summary)."""
+    return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s"
+
+
 def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True, integrator="generalized-alpha",
                       scheme="gl"):
     """Multisine run (friction off, linearised Hertz) and its FRF errors against both frequency solvers.

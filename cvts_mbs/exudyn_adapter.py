@@ -478,7 +478,7 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
     settings.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
     settings.timeIntegration.generalizedAlpha.computeInitialAccelerations = True
     settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
-    settings.timeIntegration.explicit.computeEndOfStepAccelerations = True
+    settings.timeIntegration.explicit.computeEndOfStepAccelerations = True   # RK4: the post-step's accelerations
     settings.solution.file.write = False
     settings.solution.sensors.writePeriod = 1e30
     settings.show.computationTime = False

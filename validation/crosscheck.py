@@ -42,7 +42,7 @@ import numpy as np  # noqa: E402
 
 from cvts_mbs import plotting  # noqa: E402
 from cvts_mbs.crosscheck import (CHANNELS, SIGNIFICANT, frequency_frfs, frf_errors,  # noqa: E402
-                                 linear_crosscheck, octave_band_ratios, random_crosscheck)
+                                 linear_crosscheck, octave_band_ratios, random_crosscheck, run_label)
 from cvts_mbs.io import write_json  # noqa: E402
 from cvts_mbs.model import build_model, load_scenario  # noqa: E402
 
@@ -51,10 +51,6 @@ from cvts_mbs.model import build_model, load_scenario  # noqa: E402
 ACCURATE = ("rk4", "bdf2")
 #: The target of the FRF comparison to 2 kHz: relative magnitude error and phase error (deg).
 FRF_TARGET = (0.02, 2.0)
-
-
-def run_label(run):
-    return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s"
 
 
 def plot_frfs(runs, folder):

@@ -40,6 +40,7 @@ from scipy.ndimage import uniform_filter1d  # noqa: E402
 from scipy.signal import find_peaks  # noqa: E402
 
 from cvts_mbs import plotting  # noqa: E402
+from cvts_mbs.crosscheck import run_label  # noqa: E402
 from cvts_mbs.errors import InputError  # noqa: E402
 from cvts_mbs.excitation import german_high_speed_spectrum  # noqa: E402
 from cvts_mbs.io import atomic_path, write_json  # noqa: E402
@@ -685,11 +686,8 @@ def crosscheck_section(path, report_dir):
     runs, (target_magnitude, target_phase) = frf["runs"], frf["target"]
     folder = os.path.relpath(Path(path).parent, report_dir)
 
-    def label(run):
-        return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s"
-
     def meeting(errors):
-        names = [label for name, label in CROSSCHECK_NAMES.items()
+        names = [name_label for name, name_label in CROSSCHECK_NAMES.items()
                  if errors[name]["magnitude"] <= target_magnitude and errors[name]["phase_deg"] <= target_phase]
         return ", ".join(names) or "none"
 
@@ -704,7 +702,7 @@ def crosscheck_section(path, report_dir):
                 f"{max(e['phase_deg'] for e in errors.values()):.3g} deg at h = {runs[0]['step_s']:g} s")
 
     def table(key):
-        return (["| output | " + " | ".join(label(run) for run in runs) + " |", "|---" * (len(runs) + 1) + "|"]
+        return (["| output | " + " | ".join(run_label(run) for run in runs) + " |", "|---" * (len(runs) + 1) + "|"]
                 + [f"| {name_label} | " + " | ".join(cell(run[key], name) for run in runs) + " |"
                    for name, name_label in CROSSCHECK_NAMES.items()])
 
@@ -721,7 +719,7 @@ def crosscheck_section(path, report_dir):
         *table("errors_vs_frequency_solver"),
         "",
         f"Target {100 * target_magnitude:g} % / {target_phase:g} deg to 2 kHz, met by: "
-        + "; ".join(f"{label(run)}: {meeting(run['errors_vs_frequency_solver'])}" for run in runs) + ".",
+        + "; ".join(f"{run_label(run)}: {meeting(run['errors_vs_frequency_solver'])}" for run in runs) + ".",
         "",
         "Against the frequency solver with the run's own discrete symbols (generalized-alpha: the FD scheme's "
         "symbol and the integrator's steady-state symbols of velocity and acceleration, i.e. the same discrete "

@@ -8,7 +8,8 @@ import numpy as np
 
 from .. import checks
 from ..errors import InputError, SolverError
-from .time_domain import NEWTON_TOLERANCES
+from ..elements.grunwald import SCHEMES
+from .time_domain import INPUT_SAMPLES_PER_STEP, NEWTON_TOLERANCES
 
 
 def register(subparsers):
@@ -77,8 +78,8 @@ SIMULATION_KEYS = ("duration_s", "step_s", "seed", "record_every", "irregularity
                    "integrator", "fd_scheme")
 #: Choices of the ``integrator`` and ``fd_scheme`` options, the first the default
 #: (`cvts_mbs.solvers.time_domain.simulate`).
-INTEGRATOR_CHOICES = ("generalized-alpha", "rk4")
-FD_SCHEME_CHOICES = ("gl", "bdf2")
+INTEGRATOR_CHOICES = tuple(INPUT_SAMPLES_PER_STEP)
+FD_SCHEME_CHOICES = tuple(SCHEMES)
 #: Step (s) and seed when neither the command line nor the scenario gives one.
 DEFAULT_STEP_S = 1e-5
 DEFAULT_SEED = 1

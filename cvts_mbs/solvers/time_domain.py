@@ -44,6 +44,9 @@ DIVERGENCE_LIMIT_M = 1.0
 NEWTON_TOLERANCES = (1e-4, 1e-3)
 #: Contact laws of the time domain.
 CONTACT_LAWS = ("nonlinear", "linear")
+#: Integrators of `simulate` (`cvts_mbs.exudyn_adapter.INTEGRATORS`) and the samples of the irregularity
+#: per step that their force evaluations need: the steps; RK4 also its half-step stages.
+INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "rk4": 2}
 
 
 def _sparsified(matrix, tolerance=COUPLING_TOLERANCE):
@@ -257,8 +260,8 @@ FADE_IN_S = 0.05
 def input_times(step_s, n_steps, integrator="generalized-alpha"):
     """Times (s) at which an integrator evaluates the forces over ``n_steps`` steps: the steps k h, and for
     "rk4" also the half steps of its stages (spacing h / 2)."""
-    samples_per_step = 2 if integrator == "rk4" else 1
-    return np.arange(samples_per_step * n_steps + 1) * (step_s / samples_per_step)
+    samples = INPUT_SAMPLES_PER_STEP[integrator]
+    return np.arange(samples * n_steps + 1) * (step_s / samples)
 
 
 def contact_inputs(model, times_s, profile=None, defects=(), start_m=None, fade_in_s=FADE_IN_S):
@@ -455,7 +458,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     scheme : time discretisation of the FD laws ("gl" first order, "bdf2" second order)
     integrator : "generalized-alpha" (implicit, second order: the default) or "rk4" (explicit classical
         Runge-Kutta, fourth order; its half-step stages see the FD laws at off-grid times,
-        `ZenerStepper.force`, and the irregularity sampled at h / 2); `cvts_mbs.exudyn_adapter.INTEGRATORS`
+        `ZenerStepper.force`, and the irregularity sampled at h / 2); `INPUT_SAMPLES_PER_STEP`
     metadata : extra entries for the result's metadata (scenario file, seed, ...)
 
     Returns
@@ -466,13 +469,13 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     """
     from importlib.metadata import version
 
-    from ..exudyn_adapter import INTEGRATORS, integrate_coupled
+    from ..exudyn_adapter import integrate_coupled
     from ..model import static_equilibrium
 
     duration = float(checks.positive("duration_s", duration_s))
     step = float(checks.positive("step_s", step_s))
     every = int(checks.positive("record_every", record_every))
-    checks.choice("integrator", integrator, INTEGRATORS)
+    checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP)
     check_step(model, step)
     n_steps = int(round(duration / step))
     if n_steps < 1:
@@ -482,7 +485,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     times = input_times(step, n_steps, integrator)
     inputs = contact_inputs(model, times, profile, defects, fade_in_s=fade_in_s)
     forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
-                           input_step_s=times[1] - times[0])
+                           input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator])
     recorder = _Recorder(model, forces, n_steps, every, progress)
     recorder.initial(state.q)
     status = "completed"
