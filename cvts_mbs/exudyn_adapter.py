@@ -338,7 +338,7 @@ class _Stop(Exception):
 
 def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n_steps, spectral_radius=0.9,
                       relative_tolerance=1e-4, absolute_tolerance=1e-3, jacobian_diagonal=None,
-                      integrator="generalized-alpha"):
+                      integrator="generalized-alpha", jacobian=None):
     """Integrate the coupled system over ``n_steps`` steps of ``step_s`` from rest at the initial state.
 
     Coordinates seen by the callbacks (one vector, "model order"): (z, pitch, roll) of each rigid body,
@@ -357,6 +357,8 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
     spectral_radius : generalized-alpha rho_infinity (numerical damping of the highest modes)
     jacobian_diagonal : (stiffness, damping), each (n,) in model order: diagonals of the force elements'
         stiffness and damping for the Newton iteration matrix, or None (zero)
+    jacobian : (stiffness, damping), each (n, n) in model order, the whole matrices instead (for a small
+        system, e.g. the co-simulation's vehicle), or None
     relative_tolerance, absolute_tolerance : Newton tolerances on the residual (relative to the step's
         initial residual, and absolute in the units of the generalized forces, N): a system at rest has
         only round-off residuals (~1e-11 of the static forces), which the absolute floor accepts (the
@@ -433,14 +435,24 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
             raise _Stop() from error
 
     zero = _sparse_container(scipy.sparse.csr_matrix((n_total, n_total)))
-    stiffness_diagonal, damping_diagonal = np.zeros(n_total), np.zeros(n_total)
-    if jacobian_diagonal is not None:
-        stiffness_diagonal[order], damping_diagonal[order] = jacobian_diagonal
+    if jacobian is not None:
+        matrices = [np.zeros((n_total, n_total)), np.zeros((n_total, n_total))]
+        for target, given in zip(matrices, jacobian):
+            target[np.ix_(order, order)] = given
+    elif jacobian_diagonal is not None:
+        matrices = [np.zeros(n_total), np.zeros(n_total)]
+        for target, given in zip(matrices, jacobian_diagonal):
+            target[order] = given
+    containers = {}   # (factors) -> container: Exudyn asks with the same factors every step
 
     def user_jacobian(mbs_, t, item, q, q_t, f_ode2, f_ode2_t):
-        if jacobian_diagonal is None:
+        if jacobian is None and jacobian_diagonal is None:
             return zero
-        return _sparse_container(scipy.sparse.diags(f_ode2 * stiffness_diagonal + f_ode2_t * damping_diagonal))
+        key = (f_ode2, f_ode2_t)
+        if key not in containers:
+            combined = f_ode2 * matrices[0] + f_ode2_t * matrices[1]
+            containers[key] = _sparse_container(combined if jacobian is not None else scipy.sparse.diags(combined))
+        return containers[key]
 
     mbs.AddObject(eii.ObjectGenericODE2(nodeNumbers=nodes, massMatrix=zero, stiffnessMatrix=zero,
                                         dampingMatrix=zero, forceUserFunction=user_force,

@@ -47,6 +47,9 @@ CONTACT_LAWS = ("nonlinear", "linear")
 #: Integrators of `simulate` (`cvts_mbs.exudyn_adapter.INTEGRATORS`) and the samples of the irregularity
 #: per step that their force evaluations need: the steps; RK4 also its half-step stages.
 INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "rk4": 2}
+#: Time-domain engines of `simulate`, the first the default: the co-simulation of the Exudyn vehicle with
+#: the track substructure (`cvts_mbs.solvers.cosim`), and every coordinate in Exudyn (`CoupledForces`).
+ENGINES = ("cosim", "exudyn-monolithic")
 
 
 def _sparsified(matrix, tolerance=COUPLING_TOLERANCE):
@@ -55,8 +58,99 @@ def _sparsified(matrix, tolerance=COUPLING_TOLERANCE):
     return sp.csr_matrix(np.where(np.abs(dense) > tolerance * np.max(np.abs(dense)), dense, 0.0))
 
 
+def step_fraction(t, step_s, committed_steps):
+    """Fraction of the current step at time t (s): 1 at its end t_n, in [0, 1) at an explicit stage inside
+    it; raises SolverError outside the step after the committed ones (a step was not committed)."""
+    fraction = t / step_s - committed_steps
+    if abs(fraction - 1.0) < 1e-6:
+        return 1.0
+    if not -1e-6 < fraction < 1.0:
+        raise SolverError(f"time integration: force at t = {t:.6g} s outside the step after the "
+                          f"{committed_steps} committed ones (a step was not committed)")
+    return fraction
+
+
+class VehicleSide:
+    """The force elements on the vehicle's coordinates (car body, bogies, wheelsets: the first
+    ``side.stop`` coordinates), shared by both engines: secondary suspension (Kelvin-Voigt), primary
+    suspension (FD Zener + Berg steppers), the wheel part of the contact approach, gravity and the
+    vehicle's longitudinal coupling stiffness, and the irregularity at the contacts.
+
+    Parameters as `CoupledForces` (``model``, ``static_q``, ``step_s``, ``contact_input``, ``friction``,
+    ``memory``, ``scheme``, ``input_step_s``).
+    """
+
+    def __init__(self, model, static_q, step_s, contact_input, friction, memory, scheme, input_step_s=None):
+        groups = model.groups
+        blocks = model.blocks
+        self.step_s = float(checks.positive("step_s", step_s))
+        self.input_step_s = self.step_s if input_step_s is None else float(checks.positive("input_step_s", input_step_s))
+        self.contact_input = np.asarray(contact_input, dtype=float)
+        if self.contact_input.ndim != 2 or self.contact_input.shape[1] != 8:
+            raise InputError(f"contact_input: expected shape (n_samples, 8), got {self.contact_input.shape}")
+        q0 = np.asarray(static_q, dtype=float)
+        self.side = slice(0, blocks["wheelset_3"].stop)
+        self.vehicle = blocks["vehicle"]
+        self.vehicle_stiffness = model.stiffness[self.vehicle, self.vehicle].toarray()
+        self.gravity = model.gravity[self.side].copy()
+        self.secondary = groups["secondary"]
+        primary = groups["primary"]
+        primary_law = primary.element if friction else dataclasses.replace(primary.element, friction=None)
+        self.primary = primary_law.stepper(self.step_s, memory=memory, x0=primary.rows @ q0, scheme=scheme)
+        side_rows = [self.secondary.rows, primary.rows, groups["contacts"].rows]
+        # dense: these are small, and numpy's product is ~10 us faster per call than scipy's sparse one
+        self.rows = sp.vstack(side_rows, format="csr")[:, self.side].toarray()
+        self.load_rows = -self.rows.T.copy()
+        self.secondary_rate_rows = self.secondary.rows[:, self.side].toarray()
+        self.n_secondary, self.n_primary = self.secondary.n_elements, primary.n_elements
+
+    def irregularity(self, t):
+        """(8,) contact input at time t, m (linear between the tabulated samples)."""
+        position = t / self.input_step_s
+        k = int(np.floor(position + 1e-9))
+        if k >= self.contact_input.shape[0] - 1:
+            return self.contact_input[-1]
+        fraction = position - k
+        if fraction < 1e-9:
+            return self.contact_input[k]
+        return (1 - fraction) * self.contact_input[k] + fraction * self.contact_input[k + 1]
+
+    def evaluate(self, q_side, v_side, fraction):
+        """Deflections (m) and forces (N) at a trial state of the side coordinates: ``secondary``,
+        ``primary`` and ``wheels`` (8, the wheel part of the contact approach) in d; ``secondary`` and
+        ``primary`` in f (no state change)."""
+        side = self.rows @ q_side
+        n_s, n_p = self.n_secondary, self.n_primary
+        d = {"secondary": side[:n_s], "primary": side[n_s:n_s + n_p], "wheels": side[n_s + n_p:]}
+        rate = self.secondary_rate_rows @ v_side
+        f = {"secondary": self.secondary.stiffness * d["secondary"] + self.secondary.damping * rate,
+             "primary": self.primary.force(d["primary"], fraction)}
+        return d, f
+
+    def load(self, q_side, f, contact_force):
+        """Generalized forces (n_side,) of gravity, the coupling stiffness and the element forces f with
+        the contact forces (8, N) on the vehicle side."""
+        out = self.gravity + self.load_rows @ np.concatenate([f["secondary"], f["primary"], contact_force])
+        out[self.vehicle] -= self.vehicle_stiffness @ q_side[self.vehicle]
+        return out
+
+    def jacobian(self, contact_stiffness):
+        """Stiffness and damping (n_side, n_side) of the vehicle-side elements (the negative derivatives
+        of `load`): secondary k and c, the primary Zener tangent of the step, the coupling stiffness, and
+        the contacts with the (8, 8) stiffness ``contact_stiffness`` (N/m) on their wheel rows."""
+        n_s, n_p = self.n_secondary, self.n_primary
+        secondary, primary, wheels = self.rows[:n_s], self.rows[n_s:n_s + n_p], self.rows[n_s + n_p:]
+        stiffness = (secondary.T @ (self.secondary.stiffness[:, None] * secondary)
+                     + primary.T @ (self.primary.tangent(np.zeros(n_p))[:, None] * primary)
+                     + wheels.T @ contact_stiffness @ wheels)
+        stiffness[self.vehicle, self.vehicle] += self.vehicle_stiffness
+        damping = self.secondary_rate_rows.T @ (self.secondary.damping[:, None] * self.secondary_rate_rows)
+        return stiffness, damping
+
+
 class CoupledForces:
-    """All force elements and gravity of a `CoupledModel` as one vectorised evaluation.
+    """All force elements and gravity of a `CoupledModel` as one vectorised evaluation (the monolithic
+    engine: every coordinate integrated by Exudyn).
 
     Parameters
     ----------
@@ -77,47 +171,25 @@ class CoupledForces:
     are then evaluated at that time (`ZenerStepper.force`'s fraction), the irregularity interpolated.
 
     The generalized forces exclude the modal bodies' own ``omega^2 q`` and modal damping (the bodies carry
-    them); they include the vehicle's longitudinal coupling stiffness and gravity. Both rails share one
-    basis, so their rows act on the (n_r, 2) matrix of both rails' coordinates at once: one dense product
-    for the rail top at the contacts, the end dampers and the pad mean deflections, one sparse product
-    with G (both rails' blocks); the vehicle and wheelset side is one small dense product.
+    them); they include the vehicle's longitudinal coupling stiffness and gravity. The vehicle side is
+    `VehicleSide`; both rails share one basis, so their rows act on the (n_r, 2) matrix of both rails'
+    coordinates at once: one dense product for the rail top at the contacts, the end dampers and the pad
+    mean deflections, one sparse product with G (both rails' blocks).
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
                  scheme="gl", input_step_s=None):
-        from ..elements.contact import LinearisedContact
-
         groups = model.groups
-        self.step_s = float(checks.positive("step_s", step_s))
-        self.input_step_s = self.step_s if input_step_s is None else float(checks.positive("input_step_s", input_step_s))
-        self.contact_input = np.asarray(contact_input, dtype=float)
-        if self.contact_input.ndim != 2 or self.contact_input.shape[1] != 8:
-            raise InputError(f"contact_input: expected shape (n_samples, 8), got {self.contact_input.shape}")
+        blocks = model.blocks
+        self.vehicle_side = VehicleSide(model, static_q, step_s, contact_input, friction, memory, scheme,
+                                        input_step_s)
+        self.step_s = self.vehicle_side.step_s
         self.committed_steps = 0
         q0 = np.asarray(static_q, dtype=float)
-        blocks = model.blocks
-        self.vehicle = blocks["vehicle"]
-        self.vehicle_stiffness = model.stiffness[self.vehicle, self.vehicle].toarray()
         self.gravity = model.gravity
-        checks.choice("contact", contact, CONTACT_LAWS)
-        hertz = groups["contacts"].element
-        self.hertz = (hertz if contact == "nonlinear" else
-                      LinearisedContact(hertz, hertz.force(groups["contacts"].rows @ q0)))
-        self.secondary = groups["secondary"]
+        self.hertz = contact_law(model, q0, contact)
         dampers = groups["end_dampers"]
         self.damping = dampers.damping
-        primary = groups["primary"]
-        primary_law = primary.element if friction else dataclasses.replace(primary.element, friction=None)
-        self.primary = primary_law.stepper(self.step_s, memory=memory, x0=primary.rows @ q0, scheme=scheme)
-
-        # vehicle side (car body, bogies, wheelsets): secondary, primary and the wheel part of the contacts
-        self.side = slice(0, blocks["wheelset_3"].stop)
-        side_rows = [self.secondary.rows, primary.rows, groups["contacts"].rows]
-        # dense: these are small, and numpy's product is ~10 us faster per call than scipy's sparse one
-        self.side_rows = sp.vstack(side_rows, format="csr")[:, self.side].toarray()
-        self.side_load = -self.side_rows.T.copy()
-        self.secondary_rate_rows = self.secondary.rows[:, self.side].toarray()
-        self.n_secondary, self.n_primary = self.secondary.n_elements, primary.n_elements
 
         # rail side, per rail (the same for both): rail top at the 4 contacts, end dampers, pad means; G
         rails = [blocks["rail_0"], blocks["rail_1"]]
@@ -140,13 +212,15 @@ class CoupledForces:
         self.damper_shapes = damper_shapes
 
         d0 = self._rail_products(q0)
-        self.pad_zener = track.pad.zener.stepper(self.step_s, memory=memory, scheme=scheme, x0=d0["pad_modal"],
-                                                 n_elements=2 * self.n_r)
+        self.pad_zener = pad_zener_stepper(model, step_s, memory, scheme, d0["pad_modal"])
         self.pad_output = track.pad.zener.stepper(self.step_s, memory=memory, scheme=scheme, x0=d0["pad_mean"],
                                                   n_elements=2 * self.n_pads)
-        self.pad_friction = (track.pad.friction.stepper(x0=d0["pad_mean"], n_elements=2 * self.n_pads)
-                             if friction and track.pad.friction is not None else None)
+        self.pad_friction = pad_friction_stepper(model, friction, d0["pad_mean"])
         self._last = None
+
+    @property
+    def primary(self):
+        return self.vehicle_side.primary
 
     def jacobian_diagonal(self, model):
         """Diagonals (n_q,) of the force elements' stiffness and damping (the negative derivatives of the
@@ -159,9 +233,10 @@ class CoupledForces:
         def add(target, rows, weights):
             target += np.asarray(rows.multiply(rows).T @ weights).ravel()
 
-        add(stiffness, self.secondary.rows, self.secondary.stiffness)
-        add(damping, self.secondary.rows, self.secondary.damping)
-        add(stiffness, groups["primary"].rows, self.primary.tangent(np.zeros(self.n_primary)))
+        secondary = groups["secondary"]
+        add(stiffness, secondary.rows, secondary.stiffness)
+        add(damping, secondary.rows, secondary.damping)
+        add(stiffness, groups["primary"].rows, self.primary.tangent(np.zeros(self.vehicle_side.n_primary)))
         contacts = groups["contacts"]
         add(stiffness, contacts.rows, self.hertz.linear_stiffness(contacts.static_force))
         add(damping, groups["end_dampers"].rows, self.damping)
@@ -173,15 +248,8 @@ class CoupledForces:
 
     # ------------------------------------------------------------------------------------------
     def irregularity(self, t):
-        """(8,) contact input at time t, m (linear between the tabulated samples)."""
-        position = t / self.input_step_s
-        k = int(np.floor(position + 1e-9))
-        if k >= self.contact_input.shape[0] - 1:
-            return self.contact_input[-1]
-        fraction = position - k
-        if fraction < 1e-9:
-            return self.contact_input[k]
-        return (1 - fraction) * self.contact_input[k] + fraction * self.contact_input[k + 1]
+        """(8,) contact input at time t, m (`VehicleSide.irregularity`)."""
+        return self.vehicle_side.irregularity(t)
 
     def _rail_products(self, q):
         """Rail-side deflections from q: ``top`` (8) rail top at the contacts (contact order),
@@ -196,26 +264,17 @@ class CoupledForces:
         last = self._last
         if last is not None and last[0] == t and np.array_equal(last[1], q) and np.array_equal(last[2], v):
             return last[3], last[4]
-        fraction = t / self.step_s - self.committed_steps   # of the step, 1 at its end
-        if abs(fraction - 1.0) < 1e-6:
-            fraction = 1.0
-        elif not -1e-6 < fraction < 1.0:
-            raise SolverError(f"time integration: force at t = {t:.6g} s outside the step after the "
-                              f"{self.committed_steps} committed ones (a step was not committed)")
-        d = self._rail_products(q)
-        side = self.side_rows @ q[self.side]
-        rate_side = self.secondary_rate_rows @ v[self.side]
-        n_s, n_p = self.n_secondary, self.n_primary
-        d["secondary"], d["primary"] = side[:n_s], side[n_s:n_s + n_p]
-        d["contacts"] = side[n_s + n_p:] + d["top"] + self.irregularity(t)
+        fraction = step_fraction(t, self.step_s, self.committed_steps)
+        side = self.vehicle_side.side
+        d, f = self.vehicle_side.evaluate(q[side], v[side], fraction)
+        d.update(self._rail_products(q))
+        d["contacts"] = d["wheels"] + d["top"] + self.irregularity(t)
         rail_rate = -(self.damper_shapes @ v[self.rails].reshape(2, self.n_r).T).T.ravel()
-        f = {"secondary": self.secondary.stiffness * d["secondary"] + self.secondary.damping * rate_side,
-             "primary": self.primary.force(d["primary"], fraction),
-             "contacts": self.hertz.force(d["contacts"]),
-             "dampers": self.damping * rail_rate,
-             "pad_modal": self.pad_zener.force(d["pad_modal"], fraction),
-             "pad_friction": (self.pad_friction.force(d["pad_mean"]) if self.pad_friction is not None
-                              else np.zeros(2 * self.n_pads))}
+        f.update({"contacts": self.hertz.force(d["contacts"]),
+                  "dampers": self.damping * rail_rate,
+                  "pad_modal": self.pad_zener.force(d["pad_modal"], fraction),
+                  "pad_friction": (self.pad_friction.force(d["pad_mean"]) if self.pad_friction is not None
+                                   else np.zeros(2 * self.n_pads))})
         self._last = (t, q, v, d, f)
         return d, f
 
@@ -223,8 +282,8 @@ class CoupledForces:
         """Generalized forces (n_q,) at the trial state (q, v) at time t (s); no state change."""
         d, f = self._evaluate(q, v, t)
         out = self.gravity.copy()
-        out[self.side] += self.side_load @ np.concatenate([f["secondary"], f["primary"], f["contacts"]])
-        out[self.vehicle] -= self.vehicle_stiffness @ q[self.vehicle]
+        side = self.vehicle_side.side
+        out[side] = self.vehicle_side.load(q[side], f, f["contacts"])
         # rail side: -rail_top^T p (contacts), +shapes^T f (dampers: rows -shapes), +A^T f (friction)
         loads = np.vstack([-f["contacts"].reshape(4, 2), f["dampers"].reshape(2, -1).T,
                            f["pad_friction"].reshape(2, -1).T])
@@ -252,6 +311,30 @@ class CoupledForces:
             pads = self.pad_output.force(mean) + f["pad_friction"]
         return {"secondary": f["secondary"], "primary": f["primary"], "wheel_rail": f["contacts"],
                 "pads": pads, "contact_lost": d["contacts"] <= 0}
+
+
+def contact_law(model, static_q, contact):
+    """The contact law of a run: the model's Hertz contacts ("nonlinear") or their linearisation about
+    the static loads ("linear", as the frequency solver)."""
+    from ..elements.contact import LinearisedContact
+
+    checks.choice("contact", contact, CONTACT_LAWS)
+    contacts = model.groups["contacts"]
+    hertz = contacts.element
+    return hertz if contact == "nonlinear" else LinearisedContact(hertz, hertz.force(contacts.rows @ static_q))
+
+
+def pad_zener_stepper(model, step_s, memory, scheme, x0):
+    """The pads' FD Zener law as one element per rail mode, acting on the modal deflections -G q (both
+    rails: 2 n_r elements, static deflections ``x0``): the law is linear and every pad node carries it
+    with its share, so its generalized force is Z(-G q) (`CoupledForces`)."""
+    return model.scenario.track.pad.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0))
+
+
+def pad_friction_stepper(model, friction, x0):
+    """Berg friction of the pads on their mean deflections (2 n_pads, static ``x0``), or None."""
+    law = model.scenario.track.pad.friction
+    return law.stepper(x0=x0, n_elements=len(x0)) if friction and law is not None else None
 
 
 #: Default fade-in of the random profile, s: the run starts from the static state on a smooth track.
@@ -353,11 +436,12 @@ class _Recorder:
 
             self.bar = tqdm(total=n_steps, unit="step", desc="time domain", mininterval=1.0)
 
-    def initial(self, q):
-        """Record the static start (t = 0, at rest)."""
+    def initial(self, q, forces=None):
+        """Record the static start (t = 0, at rest); ``forces`` the element forces there (default: from the
+        force model)."""
         rest = np.zeros_like(q)
         values = (np.vstack([q, rest, rest]) @ self.output_columns).T
-        self._store(values, 0.0, self.forces.element_forces(q, rest, 0.0))
+        self._store(values, 0.0, self.forces.element_forces(q, rest, 0.0) if forces is None else forces)
 
     def _store(self, values, t, f):
         """Keep one row: ``values`` (n_out, 3) output displacements, velocities, accelerations."""
@@ -372,13 +456,22 @@ class _Recorder:
         self.count += 1
 
     def __call__(self, q, v, a, t):
-        f = self.forces.element_forces(q, v, t, commit=True)
-        values = (np.vstack([q, v, a]) @ self.output_columns).T
+        """Post-step of the monolithic engine: commit the step's histories, then `record`."""
+        return self.record(q, v, a, t, self.forces.element_forces(q, v, t, commit=True))
+
+    def record(self, q, v, a, t, f):
+        """One accepted step with element forces f: its outputs are computed and kept every
+        ``record_every``-th step; a non-finite contact force, or an output displacement beyond
+        `DIVERGENCE_LIMIT_M` at a kept step, ends the run (SolverError)."""
         self.step += 1
-        if self.step % self.every == 0:
-            self._store(values, t, f)
         if self.bar is not None:
             self.bar.update(1)
+        if not np.all(np.isfinite(f["wheel_rail"])):
+            raise SolverError(f"time integration diverged at t = {t:.6g} s (non-finite wheel-rail force)")
+        if self.step % self.every:
+            return True
+        values = (np.vstack([q, v, a]) @ self.output_columns).T
+        self._store(values, t, f)
         largest = np.max(np.abs(values[:, 0]))
         if not largest <= DIVERGENCE_LIMIT_M:   # also catches NaN
             raise SolverError(f"time integration diverged at t = {t:.6g} s (an output displacement of {largest:.3g} m)")
@@ -439,7 +532,8 @@ def check_step(model, step_s):
 
 def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=True, memory="fast",
              record_every=1, progress=True, spectral_radius=0.9, fade_in_s=FADE_IN_S, contact="nonlinear",
-             newton_tolerances=NEWTON_TOLERANCES, scheme="gl", integrator="generalized-alpha", metadata=None):
+             newton_tolerances=NEWTON_TOLERANCES, scheme="gl", integrator="generalized-alpha", engine="cosim",
+             metadata=None):
     """Integrate the coupled model from its static equilibrium over ``duration_s``.
 
     Parameters
@@ -460,6 +554,9 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     integrator : "generalized-alpha" (implicit, second order: the default) or "rk4" (explicit classical
         Runge-Kutta, fourth order; its half-step stages see the FD laws at off-grid times,
         `ZenerStepper.force`, and the irregularity sampled at h / 2); `INPUT_SAMPLES_PER_STEP`
+    engine : "cosim" (Exudyn integrates the vehicle, the track substructure steps the rails in lockstep,
+        `cvts_mbs.solvers.cosim`; generalized-alpha only) or "exudyn-monolithic" (every coordinate in
+        Exudyn, `CoupledForces`: the reference)
     metadata : extra entries for the result's metadata (scenario file, seed, ...)
 
     Returns
@@ -477,6 +574,10 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     step = float(checks.positive("step_s", step_s))
     every = int(checks.positive("record_every", record_every))
     checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP)
+    checks.choice("engine", engine, ENGINES)
+    if engine == "cosim" and integrator != "generalized-alpha":
+        raise InputError(f"integrator: {integrator} needs engine exudyn-monolithic (the co-simulation steps "
+                         f"the track with generalized-alpha)")
     check_step(model, step)
     n_steps = int(round(duration / step))
     if n_steps < 1:
@@ -485,16 +586,29 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     state = static_equilibrium(model)
     times = input_times(step, n_steps, integrator)
     inputs = contact_inputs(model, times, profile, defects, fade_in_s=fade_in_s)
-    forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
-                           input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator])
-    recorder = _Recorder(model, forces, n_steps, every, progress)
-    recorder.initial(state.q)
+    rigid = _rigid_specs(model, state.q)
+    flexible = _modal_specs(model, state.q)
+    tolerances = dict(spectral_radius=spectral_radius, relative_tolerance=newton_tolerances[0],
+                      absolute_tolerance=newton_tolerances[1], integrator=integrator)
+    if engine == "cosim":
+        from .cosim import CosimForces
+
+        forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius)
+        recorder = _Recorder(model, forces, n_steps, every, progress)
+        recorder.initial(state.q, forces.initial_forces())
+        post_step = lambda q, v, a, t: recorder.record(*forces.accept(q, v, a, t))  # noqa: E731
+        run = lambda: integrate_coupled(rigid, flexible[:4], forces, post_step, step, n_steps,  # noqa: E731
+                                        jacobian=forces.jacobian(), **tolerances)
+    else:
+        forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
+                               input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator])
+        recorder = _Recorder(model, forces, n_steps, every, progress)
+        recorder.initial(state.q)
+        run = lambda: integrate_coupled(rigid, flexible, forces, recorder, step, n_steps,  # noqa: E731
+                                        jacobian_diagonal=forces.jacobian_diagonal(model), **tolerances)
     status = "completed"
     try:
-        integrate_coupled(_rigid_specs(model, state.q), _modal_specs(model, state.q), forces, recorder,
-                          step, n_steps, spectral_radius=spectral_radius,
-                          relative_tolerance=newton_tolerances[0], absolute_tolerance=newton_tolerances[1],
-                          jacobian_diagonal=forces.jacobian_diagonal(model), integrator=integrator)
+        run()
     except SolverError as error:
         status = str(error)
     wall = time.perf_counter() - started
@@ -503,7 +617,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
             "speed_m_s": model.scenario.speed_m_s, "step_s": step, "duration_s": duration, "steps": recorder.step,
             "record_every": every, "fade_in_s": fade_in_s, "friction": bool(friction), "memory": memory,
             "contact": contact, "newton_tolerances": list(newton_tolerances), "scheme": scheme,
-            "integrator": integrator,
+            "integrator": integrator, "engine": engine,
             "spectral_radius": spectral_radius,
             "static_wheel_load_N": state.wheel_loads_N.tolist(), "wall_time_s": wall, "status": status,
             "versions": {name: version(name) for name in ("cvts-mbs", "exudyn", "numpy", "scipy")},

@@ -1,0 +1,169 @@
+"""The co-simulation engine: Exudyn integrates the vehicle (car body and bogies as rigid bodies, the four
+wheelsets as modal or FFRF bodies), the track substructure (`cvts_mbs.solvers.track`) steps both rails
+in lockstep with the same generalized-alpha scheme, and the two meet at the contacts.
+
+Per step, the track's free response y_free (its state advanced with no new contact or pad-friction
+load) and its constant one-step compliance H give the rail displacements at the contacts and pad means
+as ``y_free + H g`` for any loads g. Each Exudyn force callback, at a trial vehicle state, solves the
+contact forces (Hertz with loss of contact) and the pads' Berg friction through H
+(`cvts_mbs.solvers.kernels.solve_contacts`): the coupling is implicit, as in the monolithic engine where
+every coordinate is in one Newton iteration. The accepted step's loads then finish the track step and
+commit every history (post-step). The vehicle's Jacobian handed to Exudyn contains the contacts through
+H: ``K_c = (k_H^-1 + H_cc)^-1`` per rail with k_H linearised at the static loads.
+
+The result equals the monolithic engine's (`CoupledForces`) up to the Newton tolerances: the track part
+is solved exactly in each step instead of iteratively.
+"""
+
+import numpy as np
+
+from ..elements.contact import LinearisedContact
+from ..errors import SolverError
+from .kernels import solve_contacts
+from .time_domain import VehicleSide, contact_law, pad_friction_stepper, pad_zener_stepper, step_fraction
+from .track import TrackSubstructure
+
+#: Convergence of the per-callback contact and pad-friction solve, N (largest force residual).
+CONTACT_TOLERANCE_N = 1e-6
+
+
+class CosimForces:
+    """Vehicle-side forces of the co-simulation and the track substructure beside them.
+
+    Parameters as `CoupledForces`, plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
+    vehicle's integrator). Call with the vehicle-side state (q, v, t) for the generalized forces on the
+    vehicle's coordinates; `accept` once per accepted step.
+    """
+
+    def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
+                 scheme="gl", spectral_radius=0.9):
+        q0 = np.asarray(static_q, dtype=float)
+        self.model = model
+        self.vehicle_side = side = VehicleSide(model, q0, step_s, contact_input, friction, memory, scheme)
+        self.step_s = side.step_s
+        self.committed_steps = 0
+        law = contact_law(model, q0, contact)
+        contacts = model.groups["contacts"]
+        if isinstance(law, LinearisedContact):
+            self._contact = (1, law.static_load, law.stiffness, law.static_approach_m)
+        else:
+            self._contact = (0, law.G, law.compliance, np.zeros(8))
+        self.contact = law
+        pads = model.groups["pads"]
+        n_nodes = pads.n_elements // 2
+        rails = [model.blocks["rail_0"], model.blocks["rail_1"]]
+        shapes = -pads.rows[:n_nodes, rails[0]].toarray()
+        coupling = shapes.T @ (pads.shares[:n_nodes, None] * shapes)
+        q_rails = np.vstack([q0[rails[0]], q0[rails[1]]])
+        pad_zener = pad_zener_stepper(model, step_s, memory, scheme, (-(q_rails @ coupling)).ravel())
+        self.track = track = TrackSubstructure(model, q0, step_s, spectral_radius, pad_zener)
+        self.n_pads = track.n_pads
+        y0 = q_rails @ track.rows.T                                          # (2, n_R)
+        pad_mean = -y0[:, 4:].ravel()
+        self.pad_output = model.scenario.track.pad.zener.stepper(self.step_s, memory=memory, scheme=scheme,
+                                                                 x0=pad_mean, n_elements=pad_mean.size)
+        self.pad_friction = pad_friction_stepper(model, friction, pad_mean)
+        self.side = side.side
+        d, _ = side.evaluate(q0[self.side], np.zeros(self.side.stop), 0.0)
+        self.contact_force = law.force(d["wheels"] + y0[:, :4].T.ravel() + side.irregularity(0.0))
+        self.friction_force = np.zeros(2 * self.n_pads)
+        self._committed = {"top": y0[:, :4].T.ravel(), "pad_mean": pad_mean,
+                           "friction": self.friction_force.copy()}
+        track.start(self._loads(self.contact_force, self.friction_force))
+        self._free = track.predict()
+        self._last = None
+        self.solve_iterations = 0
+
+    def _loads(self, contact_force, friction_force):
+        """Track loads g (2, n_R): [-p of the rail's contacts (wheelsets 1-4); pad friction]."""
+        return np.hstack([-contact_force.reshape(4, 2).T, friction_force.reshape(2, -1)])
+
+    def _berg_state(self):
+        berg = self.pad_friction
+        return np.vstack([berg.x0, berg.x_last, berg.f_last, berg.direction, berg.x_ref, berg.f_ref, berg.x2,
+                          berg.f_max])
+
+    def __call__(self, q, v, t):
+        """Generalized forces (n_side,) on the vehicle's coordinates at the trial state (q, v) at t (s)."""
+        fraction = step_fraction(t, self.step_s, self.committed_steps)
+        if fraction != 1.0 and t > 0.5 * self.step_s:
+            raise SolverError("co-simulation: the integrator evaluated forces inside a step (explicit stages "
+                              "need the monolithic engine)")
+        d, f = self.vehicle_side.evaluate(q, v, fraction)
+        irregularity = self.vehicle_side.irregularity(t)
+        kind, first, second, third = self._contact
+        if fraction == 1.0:
+            approach0 = d["wheels"] + irregularity + self._free[:, :4].T.ravel()
+            deflection0 = -self._free[:, 4:].ravel()
+            friction = self.pad_friction is not None
+            state = self._berg_state() if friction else np.zeros((8, 2 * self.n_pads))
+            iterations, _ = solve_contacts(kind, approach0, deflection0, self.track.compliance, first, second, third,
+                                           friction, state, self.contact_force, self.friction_force,
+                                           CONTACT_TOLERANCE_N)
+            if iterations > 0 and not np.all(np.isfinite(self.contact_force)):
+                raise SolverError(f"time integration: non-finite contact force at t = {t:.6g} s")
+            if iterations < 0:
+                raise SolverError(f"co-simulation: the contact and pad-friction solve did not converge at "
+                                  f"t = {t:.6g} s")
+            self.solve_iterations += iterations
+            contact_force, friction_force = self.contact_force.copy(), self.friction_force.copy()
+        else:
+            contact_force = self.contact.force(d["wheels"] + irregularity + self._committed["top"])
+            friction_force = self._committed["friction"]
+        out = self.vehicle_side.load(q, f, contact_force)
+        if not np.all(np.isfinite(out)):
+            raise SolverError(f"time integration: non-finite force at t = {t:.6g} s")
+        self._last = (t, np.array(q), d, f, contact_force, friction_force)
+        return out
+
+    def irregularity(self, t):
+        """(8,) contact input at time t, m."""
+        return self.vehicle_side.irregularity(t)
+
+    def jacobian(self):
+        """Stiffness and damping (n_side, n_side) for Exudyn's Newton matrix (`VehicleSide.jacobian`), the
+        contacts linearised at the static loads in series with the track's one-step compliance."""
+        k_contact = self.contact.linear_stiffness(self.model.groups["contacts"].static_force)
+        compliance = self.track.compliance[:4, :4]
+        stiffness = np.zeros((8, 8))
+        for rail in range(2):
+            index = np.arange(rail, 8, 2)
+            stiffness[np.ix_(index, index)] = np.linalg.inv(np.diag(1 / k_contact[index]) + compliance)
+        return self.vehicle_side.jacobian(stiffness)
+
+    def full_state(self, q, v, a):
+        """(n_q,) coordinates, velocities and accelerations of the whole model: vehicle side, rail 0, rail 1."""
+        track = self.track
+        return (np.concatenate([q, track.q.ravel()]), np.concatenate([v, track.v.ravel()]),
+                np.concatenate([a, track.a.ravel()]))
+
+    def initial_forces(self):
+        """Element forces (N) at the static start, as `accept` returns them."""
+        return {"secondary": self.model.groups["secondary"].static_force,
+                "primary": self.model.groups["primary"].static_force, "wheel_rail": self.contact_force.copy(),
+                "pads": self.pad_output.force(self._committed["pad_mean"]) + self._committed["friction"],
+                "contact_lost": np.zeros(8, dtype=bool)}
+
+    def accept(self, q, v, a, t):
+        """Accept the step ending at t with the vehicle state (q, v, a): finish the track step, commit every
+        history and predict the next step. Returns the whole model's (q, v, a), t and the element forces
+        (the arguments of `_Recorder.record`)."""
+        last = self._last
+        if last is None or last[0] != t or not np.array_equal(last[1], q):
+            self(q, v, t)
+            last = self._last
+        _, _, d, f, contact_force, friction_force = last
+        y = self.track.accept(self._loads(contact_force, friction_force))
+        pad_mean = -y[:, 4:].ravel()
+        self.vehicle_side.primary.commit(d["primary"])
+        pads = self.pad_output.commit(pad_mean)
+        if self.pad_friction is not None:
+            pads = pads + self.pad_friction.commit(pad_mean)
+        approach = d["wheels"] + self.vehicle_side.irregularity(t) + y[:, :4].T.ravel()
+        self._committed = {"top": y[:, :4].T.ravel(), "pad_mean": pad_mean, "friction": friction_force}
+        self.committed_steps += 1
+        self._free = self.track.predict()
+        self._last = None
+        forces = {"secondary": f["secondary"], "primary": f["primary"], "wheel_rail": contact_force,
+                  "pads": pads, "contact_lost": approach <= 0}
+        return (*self.full_state(q, v, a), t, forces)
