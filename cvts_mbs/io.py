@@ -8,6 +8,61 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
+
+
+def _creatable(flag, path, folder):
+    """Raise `InputError` unless ``folder`` (the place where ``path`` is written) exists as a writable folder
+    or can be created: its nearest existing ancestor is a writable folder."""
+    existing = Path(folder).absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"{flag}: cannot create {path}: {existing} is a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError(f"{flag}: cannot create {path}: the folder {existing} is not writable")
+
+
+def check_outputs(files=(), folders=()):
+    """Check, before any long work, that every output a command will write can be written.
+
+    Parameters
+    ----------
+    files : iterable of (flag, path): a file is written at ``path`` (None: not asked for). It must not be a
+        folder, its folder must exist or be creatable (writable), and no two outputs may be the same file.
+    folders : iterable of (flag, path) or (flag, path, names): a folder that is created if needed and gets
+        files (``names``: those the command writes there, each of which must not be a folder).
+
+    Raises `InputError` naming the flag and the rule; creates nothing.
+    """
+    seen = {}
+
+    def claim(flag, path):
+        key = os.path.normcase(os.path.abspath(path))
+        if key in seen:
+            raise InputError(f"{flag}: {path} is also the output of {seen[key]}; give another path")
+        seen[key] = flag
+
+    for flag, path in files:
+        if path is None:
+            continue
+        if str(path).endswith(tuple(filter(None, (os.sep, os.altsep)))) or Path(path).is_dir():
+            raise InputError(f"{flag}: {path} is a folder; give a file path")
+        path = Path(path)
+        _creatable(flag, path, path.parent)
+        claim(flag, path)
+    for flag, path, *names in folders:
+        if path is None:
+            continue
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise InputError(f"{flag}: {path} is a file; give a folder")
+        _creatable(flag, path, path)
+        for name in (names[0] if names else ()):
+            if (path / name).is_dir():
+                raise InputError(f"{flag}: {path / name} is a folder; the command writes the file {name} there")
+            claim(flag, path / name)
+
 
 @contextlib.contextmanager
 def atomic_path(path):

@@ -61,6 +61,8 @@ SHORT = JobLengths(duration_s=0.5, period_s=0.1, periods=3)
 #: with its tighter Newton tolerances): measured 9 min 11 s on 2 cores (modes cached; computing them adds
 #: 10-20 s).
 FULL = JobLengths(duration_s=0.5, period_s=0.2, periods=3)
+#: Files the job writes into its folder (besides the time-history figures, `plotting.TIME_HISTORY_FILES`).
+JOB_FILES = ("frequency.h5", "time.h5", "results.mat", "psd.png", "summary.json", "summary.md")
 #: Frequency-solver outputs written and plotted, with their labels and units.
 OUTPUTS = {"wheel_rail_force": ("wheel-rail force", "N"), "bogie_acc": ("bogie acceleration", "m/s^2"),
            "wheelset_acc": ("wheelset acceleration", "m/s^2"), "rail_acc": ("rail acceleration", "m/s^2")}
@@ -122,7 +124,9 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     SolverError
         A stage failed; its name is in the message and in ``summary.json`` (``failed_stage``).
     """
+    from .io import check_outputs
     from .model import load_scenario
+    from .plotting import TIME_HISTORY_FILES
     from .solvers.cli import simulation_options
     from .solvers.time_domain import FADE_IN_S
 
@@ -144,6 +148,7 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
                          f"random comparison), got {options['duration_s']:g}")
     period, periods, f_max = crosscheck or (lengths.period_s, lengths.periods, CROSSCHECK_F_MAX_HZ)
     out = Path(out_dir) if out_dir is not None else Path("out") / ("default" if short else loaded.name)
+    check_outputs(folders=[("--out", out, JOB_FILES + TIME_HISTORY_FILES)])
     out.mkdir(parents=True, exist_ok=True)
     job = _Job(loaded, out, options, cache_dir, progress, echo or _print_flushed,
                None if quick else (period, periods, f_max))

@@ -4,6 +4,10 @@ import numpy as np
 
 from .io import atomic_path
 
+#: Files `time_histories` writes into its folder, and `frequency_psds`.
+TIME_HISTORY_FILES = ("wheel_rail_force.png", "wheelset_acceleration.png", "rail_acceleration.png")
+FREQUENCY_PSD_FILES = ("psd.png",)
+
 
 def pyplot():
     """matplotlib.pyplot with the non-interactive Agg backend."""
@@ -83,7 +87,7 @@ def frequency_psds(result, folder, title=""):
         ax.set_xlabel("frequency (Hz)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    save_figure(fig, Path(folder) / "psd.png")
+    save_figure(fig, Path(folder) / FREQUENCY_PSD_FILES[0])
 
 
 def time_histories(result, folder, title=""):
@@ -95,9 +99,10 @@ def time_histories(result, folder, title=""):
     plt = pyplot()
     t_ms = np.asarray(result.time_s) * 1e3
     labels = [f"ws{j + 1} {side}" for j in range(4) for side in ("R", "L")]
-    panels = [("wheel_rail_force.png", result.force["wheel_rail"] * 1e-3, "wheel-rail force (kN)"),
-              ("wheelset_acceleration.png", result.acceleration["wheelset"], "wheel acceleration (m/s$^2$)"),
-              ("rail_acceleration.png", result.acceleration["rail_contact"], "rail acceleration under the wheels (m/s$^2$)")]
+    force_png, wheelset_png, rail_png = TIME_HISTORY_FILES
+    panels = [(force_png, result.force["wheel_rail"] * 1e-3, "wheel-rail force (kN)"),
+              (wheelset_png, result.acceleration["wheelset"], "wheel acceleration (m/s$^2$)"),
+              (rail_png, result.acceleration["rail_contact"], "rail acceleration under the wheels (m/s$^2$)")]
     paths = []
     for name, values, label in panels:
         fig, ax = plt.subplots(figsize=(8, 4.2))

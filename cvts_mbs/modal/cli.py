@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..config import MODELS_DIR, resolve_model_file
 from ..errors import InputError
-from ..io import write_json
+from ..io import check_outputs, write_json
 from .beam import END_CONDITIONS, SUPPORTS, beam_rail_basis
 from .cache import cache_file, cached_basis
 from .rails import load_rail
@@ -76,6 +76,7 @@ def _solid_builder():
 
 def _build(args, builder, inputs, model_files):
     """Compute or load the basis and write it; return the basis and the common part of the summary."""
+    check_outputs(files=[("--out", args.out), ("--json", args.json)])
     start = time.perf_counter()
     if args.no_cache:
         basis, hit = builder(**inputs), False

@@ -29,11 +29,14 @@ def register(subparsers):
 
 def run_command(args):
     from ..excitation import german_high_speed_spectrum
-    from ..io import write_json
+    from ..io import check_outputs, write_json
     from ..model import build_model, load_scenario, static_equilibrium
+    from ..plotting import FREQUENCY_PSD_FILES
     from ..results import write_frequency_results
     from .frequency import solve_frequency
 
+    check_outputs(files=[("--out", args.out), ("--json", args.json_path)],
+                  folders=[("--plot", args.plot_dir, FREQUENCY_PSD_FILES)])
     started = time.perf_counter()
     scenario = load_scenario(args.scenario, rail_model=args.rail, wheelset_model=args.wheelset, support=args.support)
     if scenario.excitation != "german_high_speed":
@@ -208,12 +211,15 @@ def time_summary(result, defect_names=()):
 
 def run_simulate(args):
     from ..excitation.defects import load_defects
-    from ..io import write_json
+    from ..io import check_outputs, write_json
     from ..modal.wheelset import load_wheelset
     from ..model import build_model, load_scenario
+    from ..plotting import TIME_HISTORY_FILES
     from ..results import write_time_results
     from .time_domain import simulate
 
+    check_outputs(files=[("--out", args.out), ("--json", args.json_path)],
+                  folders=[("--plot", args.plot_dir, TIME_HISTORY_FILES)])
     started = time.perf_counter()
     scenario = load_scenario(args.scenario, rail_model=args.rail, wheelset_model=args.wheelset, support=args.support)
     options = simulation_options(scenario, args.duration, args.dt, args.seed, args.record_every,
