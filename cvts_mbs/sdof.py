@@ -22,6 +22,30 @@ from .errors import InputError, SolverError
 from .io import write_json
 
 DEFAULT_ELEMENT = "railpad_vossloh300"
+#: Frequencies of ``cvts-mbs sdof --sweep``, Hz (paper Fig. 6c).
+SWEEP_FREQUENCIES_HZ = tuple(float(f) for f in np.geomspace(1.0, 1000.0, 10))
+#: Periods analysed at the end of a run (`simulate_sdof`'s default ``n_analysis_periods``).
+ANALYSIS_PERIODS = 5
+
+
+def check_step(name, dt, frequency_hz):
+    """``dt`` (s) must be finite, > 0 and give more than 2 steps per period of the excitation (dt < period / 2):
+    the first harmonic of the loop is identified from the samples (at 2 per period its loss factor comes out 0,
+    with fewer the analysed window may hold no sample at all). Returns dt as a float."""
+    dt = float(checks.positive(name, dt))
+    half_period = 0.5 / float(frequency_hz)
+    if not dt < half_period:
+        raise InputError(f"{name}: must be < {half_period:g} s, half the period at {float(frequency_hz):g} Hz (more "
+                         f"than 2 steps per period resolve the loop's first harmonic), got {dt:g}")
+    return dt
+
+
+def check_whole(name, value, minimum, why=""):
+    """``value`` must be a whole number >= ``minimum``; returns it as an int."""
+    number = None if isinstance(value, bool) else float(checks.as_finite_array(name, value))
+    if number is None or number != int(number) or number < minimum:
+        raise InputError(f"{name}: must be a whole number >= {minimum}{why}, got {value!r}")
+    return int(number)
 
 
 @dataclasses.dataclass
@@ -41,14 +65,14 @@ def first_harmonic(signal, time_s, omega):
 
 
 def simulate_sdof(element, mass_kg, force_amplitude_N, frequency_hz, *, dt=None, steps_per_period=1000,
-                  n_periods=30, n_analysis_periods=5, ramp_periods=3, memory="fast", progress=False):
+                  n_periods=30, n_analysis_periods=ANALYSIS_PERIODS, ramp_periods=3, memory="fast", progress=False):
     """Integrate Eq. 3 to a steady loop and identify K = F_1 / X_1 from the last periods.
 
     Parameters
     ----------
     element : RubberElement (one element)
     mass_kg, force_amplitude_N, frequency_hz : float
-    dt : float, s, optional (default: period / steps_per_period)
+    dt : float, s, optional (default: period / steps_per_period); below half the period (`check_step`)
     memory : GL memory mode of the FD Zener element ("fast", "short", "full")
 
     Returns
@@ -58,13 +82,11 @@ def simulate_sdof(element, mass_kg, force_amplitude_N, frequency_hz, *, dt=None,
     mass = float(checks.positive("mass", mass_kg))
     amplitude = float(checks.positive("amplitude", force_amplitude_N))
     freq = float(checks.positive("frequency", frequency_hz))
-    n_periods = int(checks.positive("n_periods", n_periods))
-    n_analysis = int(checks.positive("n_analysis_periods", n_analysis_periods))
-    if n_analysis >= n_periods:
-        raise InputError("n_analysis_periods: must be smaller than n_periods")
+    n_analysis = check_whole("n_analysis_periods", n_analysis_periods, 1)
+    n_periods = check_whole("n_periods", n_periods, n_analysis + 1, " (more than n_analysis_periods)")
     period = 1.0 / freq
-    dt = period / int(checks.positive("steps_per_period", steps_per_period)) if dt is None \
-        else float(checks.positive("dt", dt))
+    dt = period / check_whole("steps_per_period", steps_per_period, 3, " (more than 2 steps per period)") \
+        if dt is None else check_step("dt", dt, freq)
     omega = 2 * np.pi * freq
     n_steps = int(round(n_periods * period / dt))
     time_s = dt * np.arange(1, n_steps + 1)
@@ -152,23 +174,42 @@ def register(subparsers):
 
 
 def run_command(args):
+    from .config import resolve_model_file
+    from .io import check_outputs
+
     element, data = load_rubber_element(args.element)
     if not args.friction:
         element = RubberElement(element.zener, None)
     defaults = data.get("sdof", {})
-    mass = args.mass if args.mass is not None else defaults.get("mass_kg", 500.0)
-    amplitude = args.amplitude if args.amplitude is not None else defaults.get("force_amplitude_N", 1e4)
-    options = dict(dt=args.dt, steps_per_period=args.steps_per_period, n_periods=args.periods, memory=args.memory)
+    source = f"{resolve_model_file(args.element, 'elements').name}: sdof."
+
+    def value(flag, given, key, default):
+        """(name, value) of a flag, else of the element file's [sdof] entry, else the default; > 0."""
+        name, chosen = (flag, given) if given is not None else (f"{source}{key}", defaults.get(key, default))
+        return float(checks.positive(name, chosen))
+
+    # every flag is checked before the run (and the outputs, so that no result is lost at the end)
+    mass = value("--mass", args.mass, "mass_kg", 500.0)
+    amplitude = value("--amplitude", args.amplitude, "force_amplitude_N", 1e4)
+    if args.sweep and args.frequency is not None:
+        raise InputError(f"--frequency: not used with --sweep (it runs {SWEEP_FREQUENCIES_HZ[0]:g}-"
+                         f"{SWEEP_FREQUENCIES_HZ[-1]:g} Hz)")
+    freq = None if args.sweep else value("--frequency", args.frequency, "frequency_hz", 10.0)
+    if args.dt is not None:
+        check_step("--dt", args.dt, max(SWEEP_FREQUENCIES_HZ) if args.sweep else freq)
+    check_whole("--steps-per-period", args.steps_per_period, 3, " (more than 2 steps per period)")
+    check_whole("--periods", args.periods, ANALYSIS_PERIODS + 1, f" (the last {ANALYSIS_PERIODS} are analysed)")
+    check_outputs(files=[("--json", args.json_path), ("--plot", args.plot_path)])
+    options = dict(dt=args.dt, steps_per_period=args.steps_per_period, n_periods=args.periods,
+                   n_analysis_periods=ANALYSIS_PERIODS, memory=args.memory)
     from . import plotting
 
     if args.sweep:
-        frequencies = np.geomspace(1.0, 1000.0, 10)
-        summaries = sweep_sdof(element, mass, amplitude, frequencies, progress=True, **options)
+        summaries = sweep_sdof(element, mass, amplitude, SWEEP_FREQUENCIES_HZ, progress=True, **options)
         output = {"element": args.element, "points": summaries}
         if args.plot_path:
             plotting.stiffness_sweep(element, summaries, args.plot_path)
     else:
-        freq = args.frequency if args.frequency is not None else defaults.get("frequency_hz", 10.0)
         result = simulate_sdof(element, mass, amplitude, freq, progress=True, **options)
         output = {"element": args.element, **result.summary}
         if args.plot_path:
