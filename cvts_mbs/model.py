@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import checks
-from .config import field, read_toml, resolve_model_file
+from .config import check_keys, field, read_toml, resolve_model_file
 from .elements.contact import HertzContact, hertz_coefficient
 from .elements.fractional import FractionalZener
 from .elements.friction import BergFriction
@@ -44,6 +44,15 @@ WHEELSET_MODELS = ("elastic", "rigid")
 SUPPORTS = ("surface", "point")
 SCENARIO_KEYS = {"name", "vehicle", "track", "rail", "excitation", "options", "running", "contact",
                  "irregularity", "frequency", "description", "simulation", "defects"}
+#: Keys of the scenario tables that `load_scenario` reads (``[simulation]`` and ``[[defects]]`` are checked by
+#: the time-domain tools).
+SCENARIO_TABLE_KEYS = {
+    "options": {"rail_model", "wheelset_model", "support", "wheelset_modes_f_max_hz"},
+    "running": {"speed_km_h"},
+    "contact": {"tread"},
+    "irregularity": {"level", "wavelength_min_m", "wavelength_max_m"},
+    "frequency": {"f_min_hz", "f_max_hz", "step_hz"},
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,9 +159,10 @@ def load_scenario(path, rail_model=None, wheelset_model=None, support=None):
     path = resolve_model_file(path, "scenarios")
     data = read_toml(path)
     src = f"{path.name}: "
-    unknown = sorted(set(data) - SCENARIO_KEYS)
-    if unknown:
-        raise InputError(f"{src}{unknown[0]}: unknown key (known: {', '.join(sorted(SCENARIO_KEYS))})")
+    check_keys(data, SCENARIO_KEYS, source=src)
+    for table, known in SCENARIO_TABLE_KEYS.items():
+        if table in data:
+            check_keys(data[table], known, source=src, table_name=table)
     options = {"rail_model": (rail_model, RAIL_MODELS), "wheelset_model": (wheelset_model, WHEELSET_MODELS),
                "support": (support, SUPPORTS)}
     chosen = {key: checks.choice(f"{src}options.{key}" if given is None else key,
@@ -283,7 +293,19 @@ def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positi
         inputs = dict(profile=scenario.rail, ends="pinned", element_size_m=track.rail_element_size_m,
                       f_max_hz=track.beam_rail_modes_f_max_hz, planes=["vertical"], pad_residual=True, **common)
         builder = beam_rail_basis
-    return cached_basis(builder, inputs, cache_dir)
+    return cached_basis(builder, inputs, cache_dir, depends_on=rail_model_files(scenario))
+
+
+def rail_model_files(scenario):
+    """The model files the rail basis is built from (their contents enter its cache key): the rail file
+    (material, section), and for the solid rail the cross-section outline."""
+    from .modal.profiles import profile_path
+    from .modal.rails import load_rail
+
+    files = [load_rail(scenario.rail).source_file]
+    if scenario.rail_model == "solid":
+        files.append(str(profile_path(scenario.rail)))
+    return files
 
 
 def wheelset_basis_for(scenario, cache_dir=None):
@@ -294,7 +316,8 @@ def wheelset_basis_for(scenario, cache_dir=None):
     inputs = dict(vehicle=scenario.vehicle.wheelset, elastic=scenario.wheelset_model == "elastic")
     if scenario.wheelset_model == "elastic":
         inputs["f_max_hz"] = scenario.wheelset_modes_f_max_hz
-    return cached_basis(wheelset_basis, inputs, cache_dir)
+    files = [load_wheelset(scenario.vehicle.wheelset).source_file]
+    return cached_basis(wheelset_basis, inputs, cache_dir, depends_on=files)
 
 
 def _modal_gravity(basis, name):

@@ -102,7 +102,8 @@ class SectionMesh:
                                  2 * props.second_moment_vertical_m4, 2 * iz_about_axis)
 
 
-def _profile_path(profile):
+def profile_path(profile):
+    """Path of the outline CSV of ``profile`` (a name in ``models/rails/profiles`` or a CSV path)."""
     name = str(profile)
     if name.lower().endswith(".csv"):
         path = Path(name)
@@ -130,7 +131,7 @@ def rail_outline(profile="chn60"):
         (y, z) points, m, counter-clockwise from the foot-bottom centre (0, 0); the last point joins
         the first (it is not repeated). Contains points on y = 0 at the foot bottom and head top.
     """
-    path = _profile_path(profile)
+    path = profile_path(profile)
     try:
         points = np.loadtxt(path, delimiter=",", comments="#", skiprows=0 if _has_no_header(path) else 1)
     except ValueError as exc:
