@@ -20,7 +20,7 @@ import numpy as np
 from ..elements.contact import LinearisedContact
 from ..errors import SolverError
 from .kernels import solve_contacts
-from .time_domain import VehicleSide, contact_law, pad_friction_stepper, pad_zener_stepper, step_fraction
+from .time_domain import VehicleSide, contact_law, pad_friction_stepper, step_fraction
 from .track import TrackSubstructure
 
 #: Convergence of the per-callback contact and pad-friction solve, N (largest force residual).
@@ -49,14 +49,9 @@ class CosimForces:
         else:
             self._contact = (0, law.G, law.compliance, np.zeros(8))
         self.contact = law
-        pads = model.groups["pads"]
-        n_nodes = pads.n_elements // 2
         rails = [model.blocks["rail_0"], model.blocks["rail_1"]]
-        shapes = -pads.rows[:n_nodes, rails[0]].toarray()
-        coupling = shapes.T @ (pads.shares[:n_nodes, None] * shapes)
         q_rails = np.vstack([q0[rails[0]], q0[rails[1]]])
-        pad_zener = pad_zener_stepper(model, step_s, memory, scheme, (-(q_rails @ coupling)).ravel())
-        self.track = track = TrackSubstructure(model, q0, step_s, spectral_radius, pad_zener)
+        self.track = track = TrackSubstructure(model, q0, step_s, spectral_radius, memory, scheme)
         self.n_pads = track.n_pads
         y0 = q_rails @ track.rows.T                                          # (2, n_R)
         pad_mean = -y0[:, 4:].ravel()
@@ -133,9 +128,8 @@ class CosimForces:
 
     def full_state(self, q, v, a):
         """(n_q,) coordinates, velocities and accelerations of the whole model: vehicle side, rail 0, rail 1."""
-        track = self.track
-        return (np.concatenate([q, track.q.ravel()]), np.concatenate([v, track.v.ravel()]),
-                np.concatenate([a, track.a.ravel()]))
+        rails = self.track.state()
+        return tuple(np.concatenate([vehicle, rail.ravel()]) for vehicle, rail in zip((q, v, a), rails))
 
     def initial_forces(self):
         """Element forces (N) at the static start, as `accept` returns them."""

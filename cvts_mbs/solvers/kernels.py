@@ -5,7 +5,9 @@ friction, `BergStepper`), written here as loops for the per-step contact and pad
 tests hold them to their numpy forms (1e-12). Compiled once per machine and cached (``cache=True``:
 next to this file, or in numba's user cache directory where the package folder is not writable).
 
-Units: approaches and deflections m, forces N, stiffnesses N/m, compliances m/N.
+Units: approaches and deflections m, forces N, stiffnesses N/m, compliances m/N. The linear-algebra
+kernels (block, row products and the track step) may reorder their sums (``fastmath``: vectorised
+reductions); the element laws keep IEEE order.
 """
 
 import numpy as np
@@ -71,29 +73,98 @@ def berg_trial(x, x0, x_last, f_last, direction, x_ref, f_ref, x2, f_max):
     return force, tangent
 
 
-@njit(cache=True)
-def block_matvec(index, blocks, x, out, accumulate):
-    """out (+)= B x for a block-diagonal B in a permuted order, each rail (row of x) at once.
-
-    index (n_b, k) mode indices of each block (-1 pads a smaller block), blocks (n_b, k, k), x and out
-    (n_rails, n_modes)."""
-    n_blocks, size = index.shape
-    for r in range(x.shape[0]):
-        for b in range(n_blocks):
-            for i in range(size):
-                row = index[b, i]
-                if row < 0:
-                    break
+@njit(cache=True, fastmath=True)
+def block_product(row_offsets, row_sizes, column_offsets, column_sizes, blocks, x, out, scale, accumulate):
+    """out (+)= scale B x for a block-diagonal B (blocks on the diagonal of the block order, not
+    necessarily square): block b maps x[:, column_offsets[b] + j] to out[:, row_offsets[b] + i] with
+    blocks[b, i, j], i < row_sizes[b], j < column_sizes[b]; x and out (n_rails, .), each rail at once."""
+    for b in range(row_offsets.size):
+        row, column = row_offsets[b], column_offsets[b]
+        for i in range(row_sizes[b]):
+            for r in range(x.shape[0]):
                 total = 0.0
-                for j in range(size):
-                    column = index[b, j]
-                    if column < 0:
-                        break
-                    total += blocks[b, i, j] * x[r, column]
+                for j in range(column_sizes[b]):
+                    total += blocks[b, i, j] * x[r, column + j]
                 if accumulate:
-                    out[r, row] += total
+                    out[r, row + i] += scale * total
                 else:
-                    out[r, row] = total
+                    out[r, row + i] = scale * total
+
+
+@njit(cache=True, fastmath=True)
+def rows_product(rows, x, out):
+    """out = x rows^T for rows (n_rows, n) and x (n_rails, n): each row read once for every rail."""
+    for k in range(rows.shape[0]):
+        for r in range(x.shape[0]):
+            total = 0.0
+            for i in range(rows.shape[1]):
+                total += rows[k, i] * x[r, i]
+            out[r, k] = total
+
+
+@njit(cache=True, fastmath=True)
+def rows_load(rows, weights, out, scale):
+    """out += scale weights rows for rows (n_rows, n) and weights (n_rails, n_rows)."""
+    for k in range(rows.shape[0]):
+        for r in range(out.shape[0]):
+            w = scale * weights[r, k]
+            if w != 0.0:
+                for i in range(rows.shape[1]):
+                    out[r, i] += w * rows[k, i]
+
+
+@njit(cache=True, fastmath=True)
+def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets, sizes, stiffness_blocks,
+                  inverse_blocks, damper_shapes, damper_c, woodbury_ut, woodbury_w, rows, aux_base, q_pred, v_pred,
+                  a_free, y_free):
+    """The track's free generalized-alpha step (no new loads at R, `cvts_mbs.solvers.track`).
+
+    constants = (h, alpha_m, alpha_f, gamma, beta, r); state q, v, a, aux (n_rails, n); static_load
+    (n_rails, n) gravity and the FD history; modal_c, omega2 (n,) diagonal damping and stiffness;
+    stiffness_blocks (k_Z G) and inverse_blocks (of the block part of M_eff) by `block_product`; the
+    dampers (n_d, n) with c (n_d); the Woodbury factors U^T (n_d, n) and W (n_d, n_d); rows R (n_R, n).
+    Fills aux_base, q_pred, v_pred, a_free (n_rails, n) and y_free = R (q_pred + h^2 beta r a_free)."""
+    h, alpha_m, alpha_f, gamma, beta, r = constants
+    n_rails, n = q.shape
+    load = np.empty((n_rails, n))
+    for k in range(n_rails):
+        for i in range(n):
+            base = (alpha_f * a[k, i] - alpha_m * aux[k, i]) / (1 - alpha_m)
+            aux_base[k, i] = base
+            q_pred[k, i] = q[k, i] + h * v[k, i] + h * h * ((0.5 - beta) * aux[k, i] + beta * base)
+            v_pred[k, i] = v[k, i] + h * ((1 - gamma) * aux[k, i] + gamma * base)
+            load[k, i] = static_load[k, i] - modal_c[i] * v_pred[k, i] - omega2[i] * q_pred[k, i]
+    n_d = damper_c.size
+    if n_d:
+        rates = np.empty((n_rails, n_d))
+        rows_product(damper_shapes, v_pred, rates)
+        rows_load(damper_shapes, rates * damper_c, load, -1.0)
+    block_product(offsets, sizes, offsets, sizes, stiffness_blocks, q_pred, load, -1.0, True)
+    block_product(offsets, sizes, offsets, sizes, inverse_blocks, load, a_free, 1.0, False)
+    if n_d:
+        projected = np.empty((n_rails, n_d))
+        rows_product(woodbury_ut, load, projected)
+        rows_load(woodbury_ut, projected @ woodbury_w.T, a_free, -1.0)
+    moved = np.empty((n_rails, n))
+    for k in range(n_rails):
+        for i in range(n):
+            moved[k, i] = q_pred[k, i] + h * h * beta * r * a_free[k, i]
+    rows_product(rows, moved, y_free)
+
+
+@njit(cache=True, fastmath=True)
+def track_accept(constants, loads, load_response_t, aux_base, q_pred, v_pred, a_free, q, v, a, aux):
+    """Finish the step under the loads g (n_rails, n_R): a = a_free + S g (S^T (n_R, n) given), and the
+    new q, v, aux (in place)."""
+    h, alpha_m, alpha_f, gamma, beta, r = constants
+    a[:, :] = a_free
+    rows_load(load_response_t, loads, a, 1.0)
+    n_rails, n = q.shape
+    for k in range(n_rails):
+        for i in range(n):
+            aux[k, i] = aux_base[k, i] + r * a[k, i]
+            q[k, i] = q_pred[k, i] + h * h * beta * r * a[k, i]
+            v[k, i] = v_pred[k, i] + h * gamma * r * a[k, i]
 
 
 @njit(cache=True)

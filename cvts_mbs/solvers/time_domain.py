@@ -33,6 +33,7 @@ import scipy.sparse as sp
 from .. import checks
 from ..errors import InputError, SolverError
 from .frequency import COUPLING_TOLERANCE
+from .track import pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
 DIVERGENCE_LIMIT_M = 1.0
@@ -195,19 +196,14 @@ class CoupledForces:
         rails = [blocks["rail_0"], blocks["rail_1"]]
         self.rails = slice(rails[0].start, rails[1].stop)
         self.n_r = rails[0].stop - rails[0].start
-        pads = groups["pads"]
         track = model.scenario.track
-        n_nodes = pads.n_elements // 2
-        shapes = -pads.rows[:n_nodes, rails[0]].toarray()                    # (n_nodes, n_r)
-        shares = pads.shares[:n_nodes]
-        coupling = _sparsified(shapes.T @ (shares[:, None] * shapes))        # G (n_r, n_r)
+        coupling, pad_rows = pad_coupling(model)                            # G (n_r, n_r), A Phi_p
+        coupling = _sparsified(coupling)
         self.coupling = sp.block_diag([coupling, coupling], format="csr")   # both rails in one product
-        averaging = sp.csr_matrix((shares, (pads.owners[:n_nodes], np.arange(n_nodes))),
-                                  shape=(track.n_pads, n_nodes))
         rail_top = groups["contacts"].rows[0::2, rails[0]].toarray()          # (4, n_r)
         n_dampers = dampers.n_elements // 2
         damper_shapes = -dampers.rows[:n_dampers, rails[0]].toarray()         # (n_d, n_r)
-        self.rail_rows = np.vstack([rail_top, damper_shapes, averaging @ shapes])
+        self.rail_rows = np.vstack([rail_top, damper_shapes, pad_rows])
         self.n_dampers, self.n_pads = n_dampers, track.n_pads
         self.damper_shapes = damper_shapes
 
@@ -322,13 +318,6 @@ def contact_law(model, static_q, contact):
     contacts = model.groups["contacts"]
     hertz = contacts.element
     return hertz if contact == "nonlinear" else LinearisedContact(hertz, hertz.force(contacts.rows @ static_q))
-
-
-def pad_zener_stepper(model, step_s, memory, scheme, x0):
-    """The pads' FD Zener law as one element per rail mode, acting on the modal deflections -G q (both
-    rails: 2 n_r elements, static deflections ``x0``): the law is linear and every pad node carries it
-    with its share, so its generalized force is Z(-G q) (`CoupledForces`)."""
-    return model.scenario.track.pad.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0))
 
 
 def pad_friction_stepper(model, friction, x0):

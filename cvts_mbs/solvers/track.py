@@ -6,16 +6,21 @@ Per rail (both share one basis, so one set of matrices acts on the (2, n_r) coor
     a + (2 zeta Omega + D^T c D) v + (Omega^2 + k_Z G) q = F_n + R^T g
 
 with Omega the rail's natural frequencies, D the shapes at the end dampers (coefficients c), G the pad
-coupling ``Phi_p^T W Phi_p``, k_Z the pad's FD Zener gain of the step (the law is linear and the same
-for every pad node, so its force on the modes is Z(-G q): one Zener element per mode), F_n gravity and
-the Zener history, and the rows R = [rail top at the 4 contacts; pad mean displacements] that carry the
-unknown loads g = [-p; f] (contact forces p, pad friction f). Generalized-alpha makes the step linear in
-the new accelerations with the iteration matrix ``M_eff = I + h gamma r C + h^2 beta r K``; G is block
-diagonal after a permutation of the modes (pads filling a pinned rail periodically), the dampers a
-low-rank term: ``M_eff^-1`` is one block-diagonal product and a Woodbury correction, solved exactly
-(no iteration). The end-of-step rail displacement at R is then ``y_free + H g`` with the constant
-one-step compliance ``H = h^2 beta r R M_eff^-1 R^T``: the vehicle side solves its contacts and the
-pad friction through H (`cvts_mbs.solvers.kernels.solve_contacts`), and `accept` finishes the step.
+coupling ``Phi_p^T W Phi_p``, k_Z the pad's FD Zener gain of the step, F_n gravity and the Zener
+history, and the rows R = [rail top at the 4 contacts; pad mean displacements] that carry the unknown
+loads g = [-p; f] (contact forces p, pad friction f). The Zener law is linear and the same for every
+pad node, so its generalized force is Z(-G q) = -V L Z(V^T q) with G = V L V^T: one FD element per
+significant direction of G (eigenvalues above `PAD_RANK_TOLERANCE` of the largest; exactly the number
+of pads for point support).
+
+Generalized-alpha makes the step linear in the new accelerations with the iteration matrix
+``M_eff = I + h gamma r C + h^2 beta r K``. G is block diagonal after a permutation of the modes (pads
+filling a pinned rail periodically), and the track works in that block order throughout; the dampers
+add a low-rank term. So ``M_eff^-1`` is one block-diagonal product and a Woodbury correction, solved
+exactly (no iteration). The end-of-step rail displacements at R are then ``y_free + H g`` with the
+constant one-step compliance ``H = h^2 beta r R M_eff^-1 R^T``: the vehicle side solves its contacts
+and the pad friction through H (`cvts_mbs.solvers.kernels.solve_contacts`), and `accept` finishes the
+step. The step itself is compiled (`cvts_mbs.solvers.kernels.track_predict`, `track_accept`).
 
 Generalized-alpha in the form Exudyn uses (Arnold-Brüls; alpha_m, alpha_f from rho_inf, the forces at
 t_{n+1}), so that the co-simulation reproduces the monolithic run of the same model.
@@ -24,53 +29,60 @@ t_{n+1}), so that the co-simulation reproduces the monolithic run of the same mo
 import numpy as np
 
 from .. import checks
+from ..errors import InputError
 from .frequency import rail_blocks
-from .kernels import block_matvec
+from .kernels import block_product, track_accept, track_predict
+
+#: Directions of the pad coupling G with eigenvalues below this fraction of the largest carry no FD
+#: element (their stiffness is below round-off of the largest; point support: none beyond the pads).
+PAD_RANK_TOLERANCE = 1e-12
 
 
 def generalized_alpha_constants(spectral_radius):
     """(alpha_m, alpha_f, gamma, beta) of generalized-alpha for rho_inf in [0, 1] (Chung-Hulbert)."""
     rho = float(checks.non_negative("spectral_radius", spectral_radius))
     if rho > 1:
-        raise checks.InputError(f"spectral_radius: must lie in [0, 1], got {rho:g}")
+        raise InputError(f"spectral_radius: must lie in [0, 1], got {rho:g}")
     alpha_m, alpha_f = (2 * rho - 1) / (rho + 1), rho / (rho + 1)
     gamma = 0.5 + alpha_f - alpha_m
     return alpha_m, alpha_f, gamma, 0.25 * (gamma + 0.5) ** 2
 
 
-class BlockDiagonal:
-    """A symmetric matrix that is block diagonal after a permutation: ``index`` (n_b, k) the modes of each
-    block (-1 pads), ``blocks`` (n_b, k, k)."""
+def pad_coupling(model):
+    """The pad coupling G = Phi_p^T W Phi_p (n_r, n_r) of one rail, and the pad-mean rows A Phi_p
+    (n_pads, n_r); computed once per model (the pad rows of a solid rail have ~1e7 entries)."""
+    cached = getattr(model, "_pad_coupling", None)
+    if cached is None:
+        pads = model.groups["pads"]
+        n_nodes = pads.n_elements // 2
+        shapes = -pads.rows[:n_nodes, model.blocks["rail_0"]].toarray()      # (n_nodes, n_r)
+        shares = pads.shares[:n_nodes]
+        averaging = np.zeros((model.scenario.track.n_pads, n_nodes))
+        averaging[pads.owners[:n_nodes], np.arange(n_nodes)] = shares
+        cached = model._pad_coupling = (shapes.T @ (shares[:, None] * shapes), averaging @ shapes)
+    return cached
 
-    def __init__(self, matrix, groups):
-        size = max(len(g) for g in groups)
-        self.index = np.full((len(groups), size), -1, dtype=np.int64)
-        self.blocks = np.zeros((len(groups), size, size))
-        for b, modes in enumerate(groups):
-            self.index[b, :modes.size] = modes
-            self.blocks[b, :modes.size, :modes.size] = matrix[np.ix_(modes, modes)]
 
-    def map(self, function):
-        """The block-diagonal matrix with ``function`` applied to each (unpadded) block."""
-        out = object.__new__(BlockDiagonal)
-        out.index, out.blocks = self.index, np.zeros_like(self.blocks)
-        for b, modes in enumerate(self.index):
-            k = int(np.sum(modes >= 0))
-            out.blocks[b, :k, :k] = function(self.blocks[b, :k, :k])
-        return out
+def pad_zener_stepper(model, step_s, memory, scheme, x0):
+    """The pads' FD Zener law as one element per coordinate of the pad coupling (rail modes, or the
+    significant directions of G), static deflections ``x0`` (both rails): the law is linear and every pad
+    node carries it with its share, so its generalized force is Z(-G q) (`CoupledForces`)."""
+    return model.scenario.track.pad.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0))
 
-    def plus_diagonal(self, diagonal):
-        """This matrix plus diag(diagonal) (n_modes,)."""
-        out = self.map(lambda block: block)
-        for b, modes in enumerate(self.index):
-            k = int(np.sum(modes >= 0))
-            out.blocks[b, np.arange(k), np.arange(k)] += diagonal[modes[:k]]
-        return out
 
-    def dot(self, x, out=None, accumulate=False):
-        """B x for x (n_rails, n_modes); into ``out`` (added with ``accumulate``)."""
-        out = np.zeros_like(x) if out is None else out
-        block_matvec(self.index, self.blocks, x, out, accumulate)
+class _Blocks:
+    """Block-diagonal matrices in the block order: block b covers ``offsets[b]`` .. + ``sizes[b]``."""
+
+    def __init__(self, sizes):
+        self.sizes = np.asarray(sizes, dtype=np.int64)
+        self.offsets = np.concatenate([[0], np.cumsum(self.sizes)[:-1]]).astype(np.int64)
+        self.width = int(self.sizes.max())
+
+    def pack(self, matrices):
+        """(n_b, k, k) array of the blocks (each at most k x k), zero padded."""
+        out = np.zeros((len(matrices), self.width, self.width))
+        for b, matrix in enumerate(matrices):
+            out[b, :matrix.shape[0], :matrix.shape[1]] = matrix
         return out
 
 
@@ -83,96 +95,134 @@ class TrackSubstructure:
     static_q : (n_q,) static equilibrium (`cvts_mbs.model.static_equilibrium`)
     step_s : time step h, s
     spectral_radius : generalized-alpha rho_inf
-    pad_zener : `ZenerStepper` of the pads' FD law on the modal deflections -G q (2 n_r elements)
+    memory, scheme : the pads' FD memory and time discretisation (`FractionalZener.stepper`)
 
-    State: ``q``, ``v``, ``a`` (2, n_r) modal coordinates of rail 0 and rail 1 at the last accepted step.
-    ``rows`` (n_R, n_r) = [rail top at the 4 contacts; pad means] and ``compliance`` (n_R, n_R) H.
+    ``rows`` (n_R, n_r) = [rail top at the 4 contacts; pad means] and ``compliance`` (n_R, n_R) H, in the
+    model's mode order; `state` gives q, v, a in the model's mode order.
     """
 
-    def __init__(self, model, static_q, step_s, spectral_radius, pad_zener):
+    def __init__(self, model, static_q, step_s, spectral_radius, memory="fast", scheme="gl"):
         rail0, rail1 = model.blocks["rail_0"], model.blocks["rail_1"]
         self.n_r = rail0.stop - rail0.start
-        self.step_s = h = float(checks.positive("step_s", step_s))
-        alpha_m, alpha_f, self.gamma, self.beta = generalized_alpha_constants(spectral_radius)
-        self.alpha_m, self.alpha_f = alpha_m, alpha_f
-        self.ratio = r = (1 - alpha_f) / (1 - alpha_m)
-        groups = model.groups
-        pads = groups["pads"]
-        n_nodes = pads.n_elements // 2
-        n_pads = model.scenario.track.n_pads
-        shapes = -pads.rows[:n_nodes, rail0].toarray()                        # (n_nodes, n_r)
-        shares = pads.shares[:n_nodes]
-        coupling = shapes.T @ (shares[:, None] * shapes)                      # G
-        averaging = np.zeros((n_pads, n_nodes))
-        averaging[pads.owners[:n_nodes], np.arange(n_nodes)] = shares
-        self.rows = np.vstack([groups["contacts"].rows[0::2, rail0].toarray(), averaging @ shapes])
-        self.n_pads = n_pads
-        dampers = groups["end_dampers"]
-        n_d = dampers.n_elements // 2
-        self.damper_shapes = -dampers.rows[:n_d, rail0].toarray()             # (n_d, n_r)
-        self.damper_c = dampers.damping[:n_d]
-        self.omega2 = model.stiffness.diagonal()[rail0]
-        self.modal_c = model.damping.diagonal()[rail0]
-        self.gravity = np.vstack([model.gravity[rail0], model.gravity[rail1]])
-        self.pad_zener = pad_zener
-        self.pad_gain = float(pad_zener.tangent()[0])
-        self.coupling = BlockDiagonal(coupling, rail_blocks(coupling))
-        # iteration matrix: block-diagonal part and the dampers' Woodbury correction
-        diagonal = 1 + h * self.gamma * r * self.modal_c + h**2 * self.beta * r * self.omega2
-        stiffness_part = self.coupling.map(lambda block: h**2 * self.beta * r * self.pad_gain * block)
-        self.inverse_blocks = stiffness_part.plus_diagonal(diagonal).map(np.linalg.inv)
-        damping = h * self.gamma * r * self.damper_c
-        self.woodbury_u = self.inverse_blocks.dot(self.damper_shapes.copy()).T   # (n_r, n_d) B0^-1 D^T
-        self.woodbury_w = np.linalg.solve(np.eye(n_d) + damping[:, None] * (self.damper_shapes @ self.woodbury_u),
-                                          np.diag(damping)) if n_d else np.zeros((0, 0))
-        self.load_response = self.solve(self.rows.copy()).T                    # S = M_eff^-1 R^T (n_r, n_R)
-        self.compliance = h**2 * self.beta * r * (self.rows @ self.load_response)
-        q0 = np.vstack([static_q[rail0], static_q[rail1]])
-        self.q, self.v = q0.copy(), np.zeros_like(q0)
-        self._zener_load = pad_zener.force(np.zeros(2 * self.n_r)).reshape(2, -1)
-        self.a = None
-        self._free = None
+        h = float(checks.positive("step_s", step_s))
+        alpha_m, alpha_f, gamma, beta = generalized_alpha_constants(spectral_radius)
+        r = (1 - alpha_f) / (1 - alpha_m)
+        self.constants = np.array([h, alpha_m, alpha_f, gamma, beta, r])
+        coupling, pad_rows = pad_coupling(model)
+        groups = rail_blocks(coupling)
+        self.order = order = np.concatenate(groups)                         # block order of the modes
+        blocks = _Blocks([g.size for g in groups])
+        self.offsets, self.sizes = blocks.offsets, blocks.sizes
 
-    def solve(self, y):
-        """M_eff^-1 y for y (n_rails, n_r) (rows are independent right-hand sides)."""
-        out = self.inverse_blocks.dot(y)
-        if self.damper_c.size:
-            out -= (self.woodbury_u @ (self.woodbury_w @ (y @ self.woodbury_u).T)).T
+        contacts = model.groups["contacts"]
+        self.rows = np.vstack([contacts.rows[0::2, rail0].toarray(), pad_rows])
+        self.n_pads = pad_rows.shape[0]
+        dampers = model.groups["end_dampers"]
+        n_d = dampers.n_elements // 2
+        damper_shapes = -dampers.rows[:n_d, rail0].toarray()[:, order]      # (n_d, n_r)
+        self.damper_shapes = np.ascontiguousarray(damper_shapes)
+        self.damper_c = dampers.damping[:n_d].copy()
+        self.omega2 = model.stiffness.diagonal()[rail0][order]
+        self.modal_c = model.damping.diagonal()[rail0][order]
+        gravity = np.vstack([model.gravity[rail0], model.gravity[rail1]])[:, order]
+
+        # G = V L V^T per block: the pads' FD law on the significant directions z = V^T q
+        g_blocks = [coupling[np.ix_(g, g)] for g in groups]
+        decompositions = [np.linalg.eigh(block) for block in g_blocks]
+        largest = max(values.max() for values, _ in decompositions)
+        kept = [(vectors[:, values > PAD_RANK_TOLERANCE * largest], values[values > PAD_RANK_TOLERANCE * largest])
+                for values, vectors in decompositions]
+        self.z_blocks = _Blocks([v.shape[1] for v, _ in kept])
+        self.projection = blocks.pack([v.T for v, _ in kept])               # V^T: modes -> z
+        self.spreading = blocks.pack([v * values for v, values in kept])    # V L: z -> modes
+        self.n_z = int(self.z_blocks.sizes.sum())
+        truncated = [v @ (values[:, None] * v.T) for v, values in kept]     # G without the dropped directions
+        q0 = np.vstack([static_q[rail0], static_q[rail1]])[:, order]
+        self.pad_zener = pad_zener_stepper(model, h, memory, scheme, self._directions(q0).ravel())
+        gain = float(self.pad_zener.tangent()[0])
+        self.stiffness_blocks = blocks.pack([gain * g for g in truncated])
+        diagonal = 1 + h * gamma * r * self.modal_c + h**2 * beta * r * self.omega2
+        self.inverse_blocks = blocks.pack([
+            np.linalg.inv(h**2 * beta * r * gain * g + np.diag(diagonal[o:o + k]))
+            for g, o, k in zip(truncated, self.offsets, self.sizes)])
+        damping = h * gamma * r * self.damper_c
+        u = self._block(self.inverse_blocks, self.damper_shapes)            # (n_d, n_r) rows: U^T = (B0^-1 D^T)^T
+        self.woodbury_ut = np.ascontiguousarray(u)
+        self.woodbury_w = (np.linalg.solve(np.eye(n_d) + damping[:, None] * (self.damper_shapes @ u.T), np.diag(damping))
+                           if n_d else np.zeros((0, 0)))
+        rows = np.ascontiguousarray(self.rows[:, order])
+        self._rows = rows
+        response = self.solve(rows)                                         # (n_R, n_r): S^T = (M_eff^-1 R^T)^T
+        self.load_response_t = np.ascontiguousarray(response)
+        self.compliance = h**2 * beta * r * (rows @ response.T)
+        self.gravity = gravity
+        self.q, self.v = q0.copy(), np.zeros_like(q0)
+        self.a, self.aux = np.zeros_like(q0), np.zeros_like(q0)
+        self._scratch = [np.zeros_like(q0) for _ in range(4)]               # aux_base, q_pred, v_pred, a_free
+        self._y_free = np.zeros((2, rows.shape[0]))
+
+    def _block(self, blocks, x):
+        """Block-diagonal product (square blocks of the mode order) of x (n_rails, n_r)."""
+        out = np.zeros_like(x)
+        block_product(self.offsets, self.sizes, self.offsets, self.sizes, blocks, np.ascontiguousarray(x), out, 1.0,
+                      False)
         return out
 
-    def _forces(self, q, v):
-        """Load side minus the linear terms: F_n - C v - K q (n_rails, n_r), without R^T g."""
-        out = self.gravity + self._zener_load - self.modal_c * v - self.omega2 * q
+    def _directions(self, q):
+        """z = V^T q (n_rails, n_z): the coordinates of the pads' FD law."""
+        out = np.zeros((q.shape[0], self.n_z))
+        block_product(self.z_blocks.offsets, self.z_blocks.sizes, self.offsets, self.sizes, self.projection,
+                      np.ascontiguousarray(q), out, 1.0, False)
+        return out
+
+    def _static_load(self):
+        """Gravity and the pads' FD history on the modes: the Zener force at z = 0, spread by -V L."""
+        out = self.gravity.copy()
+        history = self.pad_zener.force(np.zeros(2 * self.n_z)).reshape(2, -1)
+        block_product(self.offsets, self.sizes, self.z_blocks.offsets, self.z_blocks.sizes, self.spreading,
+                      history, out, -1.0, True)
+        return out
+
+    def solve(self, y):
+        """M_eff^-1 y for y (n_rows, n_r) in the block order (rows are independent right-hand sides)."""
+        out = self._block(self.inverse_blocks, y)
         if self.damper_c.size:
-            out -= ((self.damper_c * (v @ self.damper_shapes.T)) @ self.damper_shapes)
-        return self.coupling.dot(-self.pad_gain * q, out, accumulate=True)
+            out -= ((y @ self.woodbury_ut.T) @ self.woodbury_w.T) @ self.woodbury_ut
+        return out
 
     def start(self, loads):
         """Initial accelerations at the static state under the loads g (2, n_R); returns R q (2, n_R)."""
-        self.a = self._forces(self.q, self.v) + loads @ self.rows
+        static = self._static_load()
+        self.a = static - self.omega2 * self.q + loads @ self._rows
+        self.a -= self._block(self.stiffness_blocks, self.q)
         self.aux = self.a.copy()
-        return self.q @ self.rows.T
+        self._static = static
+        return self.q @ self._rows.T
 
     def predict(self):
         """Free step (g = 0): stores it and returns the rail displacements at R, y_free (2, n_R), m."""
-        h, beta, gamma, r = self.step_s, self.beta, self.gamma, self.ratio
-        aux_base = (self.alpha_f * self.a - self.alpha_m * self.aux) / (1 - self.alpha_m)
-        q_pred = self.q + h * self.v + h**2 * (0.5 - beta) * self.aux + h**2 * beta * aux_base
-        v_pred = self.v + h * (1 - gamma) * self.aux + h * gamma * aux_base
-        a_free = self.solve(self._forces(q_pred, v_pred))
-        self._free = (aux_base, q_pred, v_pred, a_free)
-        return (q_pred + h**2 * beta * r * a_free) @ self.rows.T
+        aux_base, q_pred, v_pred, a_free = self._scratch
+        track_predict(self.constants, self.q, self.v, self.a, self.aux, self._static, self.modal_c, self.omega2,
+                      self.offsets, self.sizes, self.stiffness_blocks, self.inverse_blocks, self.damper_shapes,
+                      self.damper_c, self.woodbury_ut, self.woodbury_w, self._rows, aux_base, q_pred, v_pred, a_free,
+                      self._y_free)
+        return self._y_free
 
     def accept(self, loads):
         """Finish the predicted step under the loads g (2, n_R) (N; [-p; f] per rail): the new state and
-        the pad Zener history; returns the rail displacements at R (2, n_R), m."""
-        h, beta, gamma, r = self.step_s, self.beta, self.gamma, self.ratio
-        aux_base, q_pred, v_pred, a_free = self._free
-        self.a = a_free + loads @ self.load_response.T
-        self.aux = aux_base + r * self.a
-        self.q = q_pred + h**2 * beta * r * self.a
-        self.v = v_pred + h * gamma * r * self.a
-        self.pad_zener.commit(self.coupling.dot(-self.q).ravel())
-        self._zener_load = self.pad_zener.force(np.zeros(2 * self.n_r)).reshape(2, -1)
-        self._free = None
-        return self.q @ self.rows.T
+        the pads' FD history; returns the rail displacements at R (2, n_R), m."""
+        aux_base, q_pred, v_pred, a_free = self._scratch
+        track_accept(self.constants, np.ascontiguousarray(loads), self.load_response_t, aux_base, q_pred, v_pred,
+                     a_free, self.q, self.v, self.a, self.aux)
+        self.pad_zener.commit(self._directions(self.q).ravel())
+        self._static = self._static_load()
+        return self._y_free + loads @ self.compliance.T
+
+    def state(self):
+        """(q, v, a), each (2, n_r) in the model's mode order."""
+        out = []
+        for values in (self.q, self.v, self.a):
+            ordered = np.empty_like(values)
+            ordered[:, self.order] = values
+            out.append(ordered)
+        return out
