@@ -19,12 +19,26 @@ import numpy as np
 
 from ..elements.contact import LinearisedContact
 from ..errors import SolverError
-from .kernels import solve_contacts
+from .kernels import berg_commit, vehicle_forces
 from .time_domain import VehicleSide, contact_law, pad_friction_stepper, step_fraction
 from .track import TrackSubstructure
 
 #: Convergence of the per-callback contact and pad-friction solve, N (largest force residual).
 CONTACT_TOLERANCE_N = 1e-6
+
+
+class CompiledBerg:
+    """Berg friction elements stepped by the compiled kernels (`berg_trial`, `berg_commit`), from the start
+    state of a `BergStepper` (the numpy form they are tested against), or none (``stepper`` None)."""
+
+    def __init__(self, stepper, n_elements):
+        self.active = stepper is not None
+        self.state = (np.vstack([stepper.x0, stepper.x_last, stepper.f_last, stepper.direction, stepper.x_ref,
+                                 stepper.f_ref, stepper.x2, stepper.f_max]) if self.active else np.zeros((8, n_elements)))
+
+    def commit(self, x):
+        """Accept the displacements x (m); the forces (N), zero without friction."""
+        return berg_commit(np.ascontiguousarray(x), self.state) if self.active else np.zeros(self.state.shape[1])
 
 
 class CosimForces:
@@ -57,8 +71,16 @@ class CosimForces:
         pad_mean = -y0[:, 4:].ravel()
         self.pad_output = model.scenario.track.pad.zener.stepper(self.step_s, memory=memory, scheme=scheme,
                                                                  x0=pad_mean, n_elements=pad_mean.size)
-        self.pad_friction = pad_friction_stepper(model, friction, pad_mean)
+        self.pad_friction = CompiledBerg(pad_friction_stepper(model, friction, pad_mean), pad_mean.size)
         self.side = side.side
+        primary = side.primary
+        self._primary_zener = primary.zener
+        self.primary_friction = CompiledBerg(primary.parts[1] if len(primary.parts) > 1 else None,
+                                             side.n_primary)
+        self._primary_gain = primary.zener.tangent()
+        self._update_committed_laws()
+        self._out = np.zeros(self.side.stop)
+        self._deflections = np.zeros(side.rows.shape[0])
         d, _ = side.evaluate(q0[self.side], np.zeros(self.side.stop), 0.0)
         self.contact_force = law.force(d["wheels"] + y0[:, :4].T.ravel() + side.irregularity(0.0))
         self.friction_force = np.zeros(2 * self.n_pads)
@@ -73,43 +95,42 @@ class CosimForces:
         """Track loads g (2, n_R): [-p of the rail's contacts (wheelsets 1-4); pad friction]."""
         return np.hstack([-contact_force.reshape(4, 2).T, friction_force.reshape(2, -1)])
 
-    def _berg_state(self):
-        berg = self.pad_friction
-        return np.vstack([berg.x0, berg.x_last, berg.f_last, berg.direction, berg.x_ref, berg.f_ref, berg.x2,
-                          berg.f_max])
+    def _update_committed_laws(self):
+        """The step's affine primary Zener law after a commit."""
+        self._primary_base = self._primary_zener.force(np.zeros(self._primary_gain.size))
 
     def __call__(self, q, v, t):
-        """Generalized forces (n_side,) on the vehicle's coordinates at the trial state (q, v) at t (s)."""
+        """Generalized forces (n_side,) on the vehicle's coordinates at the trial state (q, v) at t (s):
+        at the step's end with the contacts and pad friction solved through the track's compliance; at the
+        committed state (t = 0, the initial accelerations) with the committed track."""
         fraction = step_fraction(t, self.step_s, self.committed_steps)
         if fraction != 1.0 and t > 0.5 * self.step_s:
             raise SolverError("co-simulation: the integrator evaluated forces inside a step (explicit stages "
                               "need the monolithic engine)")
-        d, f = self.vehicle_side.evaluate(q, v, fraction)
-        irregularity = self.vehicle_side.irregularity(t)
+        side = self.vehicle_side
         kind, first, second, third = self._contact
         if fraction == 1.0:
-            approach0 = d["wheels"] + irregularity + self._free[:, :4].T.ravel()
-            deflection0 = -self._free[:, 4:].ravel()
-            friction = self.pad_friction is not None
-            state = self._berg_state() if friction else np.zeros((8, 2 * self.n_pads))
-            iterations, _ = solve_contacts(kind, approach0, deflection0, self.track.compliance, first, second, third,
-                                           friction, state, self.contact_force, self.friction_force,
-                                           CONTACT_TOLERANCE_N)
-            if iterations > 0 and not np.all(np.isfinite(self.contact_force)):
-                raise SolverError(f"time integration: non-finite contact force at t = {t:.6g} s")
-            if iterations < 0:
-                raise SolverError(f"co-simulation: the contact and pad-friction solve did not converge at "
-                                  f"t = {t:.6g} s")
-            self.solve_iterations += iterations
-            contact_force, friction_force = self.contact_force.copy(), self.friction_force.copy()
+            base, top, deflection0 = self._primary_base, self._free[:, :4].T.ravel(), -self._free[:, 4:].ravel()
+            compliance, friction = self.track.compliance, self.pad_friction.active
+            contact_force, friction_force = self.contact_force, self.friction_force
         else:
-            contact_force = self.contact.force(d["wheels"] + irregularity + self._committed["top"])
-            friction_force = self._committed["friction"]
-        out = self.vehicle_side.load(q, f, contact_force)
-        if not np.all(np.isfinite(out)):
+            base = self._primary_zener.force(np.zeros(self._primary_gain.size), fraction)
+            top, deflection0 = self._committed["top"], self._committed["pad_mean"]
+            compliance, friction = np.zeros_like(self.track.compliance), False
+            contact_force, friction_force = self.contact_force.copy(), self._committed["friction"].copy()
+        iterations = vehicle_forces(
+            np.ascontiguousarray(q), np.ascontiguousarray(v), side.rows, side.secondary_rate_rows,
+            side.secondary.stiffness, side.secondary.damping, self._primary_gain, base, self.primary_friction.active,
+            self.primary_friction.state, side.gravity, side.load_rows, side.vehicle_stiffness, side.irregularity(t), top,
+            deflection0, compliance, kind, first, second, third, friction, self.pad_friction.state, contact_force,
+            friction_force, CONTACT_TOLERANCE_N, self._out, self._deflections)
+        if iterations < 0:
+            raise SolverError(f"co-simulation: the contact and pad-friction solve did not converge at t = {t:.6g} s")
+        if not np.all(np.isfinite(self._out)):
             raise SolverError(f"time integration: non-finite force at t = {t:.6g} s")
-        self._last = (t, np.array(q), d, f, contact_force, friction_force)
-        return out
+        self.solve_iterations += iterations
+        self._last = (t, np.array(q), self._deflections.copy(), contact_force.copy(), friction_force.copy())
+        return self._out
 
     def irregularity(self, t):
         """(8,) contact input at time t, m."""
@@ -126,10 +147,16 @@ class CosimForces:
             stiffness[np.ix_(index, index)] = np.linalg.inv(np.diag(1 / k_contact[index]) + compliance)
         return self.vehicle_side.jacobian(stiffness)
 
-    def full_state(self, q, v, a):
-        """(n_q,) coordinates, velocities and accelerations of the whole model: vehicle side, rail 0, rail 1."""
-        rails = self.track.state()
-        return tuple(np.concatenate([vehicle, rail.ravel()]) for vehicle, rail in zip((q, v, a), rails))
+    def state_blocks(self):
+        """The model coordinates of the blocks that `accept`'s state hands to the recorder: the vehicle
+        side, then rail 0 and rail 1 in the track's block order."""
+        order = self.track.order
+        return [np.arange(self.side.stop), self.model.blocks["rail_0"].start + order,
+                self.model.blocks["rail_1"].start + order]
+
+    def _state(self, q, v, a):
+        track = self.track
+        return [np.vstack([q, v, a])] + [np.vstack([track.q[k], track.v[k], track.a[k]]) for k in range(2)]
 
     def initial_forces(self):
         """Element forces (N) at the static start, as `accept` returns them."""
@@ -140,24 +167,27 @@ class CosimForces:
 
     def accept(self, q, v, a, t):
         """Accept the step ending at t with the vehicle state (q, v, a): finish the track step, commit every
-        history and predict the next step. Returns the whole model's (q, v, a), t and the element forces
-        (the arguments of `_Recorder.record`)."""
+        history and predict the next step. Returns the arguments of `_Recorder.record`: a function of the
+        state blocks (`state_blocks`), t and the element forces."""
         last = self._last
         if last is None or last[0] != t or not np.array_equal(last[1], q):
             self(q, v, t)
             last = self._last
-        _, _, d, f, contact_force, friction_force = last
+        _, _, deflections, contact_force, friction_force = last
         y = self.track.accept(self._loads(contact_force, friction_force))
         pad_mean = -y[:, 4:].ravel()
-        self.vehicle_side.primary.commit(d["primary"])
-        pads = self.pad_output.commit(pad_mean)
-        if self.pad_friction is not None:
-            pads = pads + self.pad_friction.commit(pad_mean)
-        approach = d["wheels"] + self.vehicle_side.irregularity(t) + y[:, :4].T.ravel()
+        side = self.vehicle_side
+        n_s, n_p = side.n_secondary, side.n_primary
+        forces = {"secondary": side.secondary.stiffness * deflections[:n_s]
+                  + side.secondary.damping * (side.secondary_rate_rows @ v),
+                  "primary": self._primary_zener.commit(deflections[n_s:n_s + n_p])
+                  + self.primary_friction.commit(deflections[n_s:n_s + n_p])}
+        pads = self.pad_output.commit(pad_mean) + self.pad_friction.commit(pad_mean)
+        self._update_committed_laws()
+        approach = deflections[n_s + n_p:] + y[:, :4].T.ravel() - self._free[:, :4].T.ravel()
         self._committed = {"top": y[:, :4].T.ravel(), "pad_mean": pad_mean, "friction": friction_force}
         self.committed_steps += 1
         self._free = self.track.predict()
         self._last = None
-        forces = {"secondary": f["secondary"], "primary": f["primary"], "wheel_rail": contact_force,
-                  "pads": pads, "contact_lost": approach <= 0}
-        return (*self.full_state(q, v, a), t, forces)
+        forces.update({"wheel_rail": contact_force, "pads": pads, "contact_lost": approach <= 0})
+        return (lambda: self._state(q, v, a)), t, forces

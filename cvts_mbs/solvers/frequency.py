@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from scipy.sparse.csgraph import connected_components
 
 from .. import checks
@@ -32,8 +33,10 @@ from ..errors import InputError, SolverError
 
 #: Relative size below which an entry of G counts as no coupling between two rail modes.
 COUPLING_TOLERANCE = 1e-10
-#: Complex entries per batched block solve (memory cap of one batch, ~16 bytes each).
+#: Complex entries of the modal responses of one batch of frequencies (memory cap, ~16 bytes each).
 BATCH_ENTRIES = 4_000_000
+#: Singular values of a block's element shapes below this fraction of the largest are dropped (round-off).
+SHAPE_RANK_TOLERANCE = 1e-12
 #: Relative change of the friction amplitudes that ends the fixed-point iteration.
 FRICTION_TOLERANCE = 1e-3
 
@@ -82,6 +85,11 @@ class RailReceptance:
     low-rank term ``Phi_d^T diag(z_d) Phi_d``, solved exactly by the Woodbury identity
     ``A^-1 = A0^-1 - A0^-1 Phi_d^T (I + Z Phi_d A0^-1 Phi_d^T)^-1 Z Phi_d A0^-1``.
 
+    Per block b of modes the element shapes have few independent rows, ``Phi_d[:, b] = Q_b R_b`` (SVD;
+    singular values below `SHAPE_RANK_TOLERANCE` of the largest are round-off and dropped): a block is
+    solved for the n_c loads and the r_b rows of R_b only (`_solve_block`, all frequencies at once), and
+    the Woodbury correction is applied to the modal load responses before they are observed.
+
     Parameters
     ----------
     omega_r : (n_r,) rail natural frequencies, rad/s
@@ -94,13 +102,21 @@ class RailReceptance:
     """
 
     def __init__(self, omega_r, damping_ratio, pad_shapes, shares, load_shapes, observe_shapes, element_shapes=None):
-        self.omega_r = omega_r
-        self.damping_ratio = damping_ratio
-        self.coupling = pad_shapes.T @ (shares[:, None] * pad_shapes)
-        self.blocks = rail_blocks(self.coupling)
-        self.load_shapes = load_shapes
-        self.observe_shapes = observe_shapes
-        self.element_shapes = np.zeros((0, omega_r.size)) if element_shapes is None else element_shapes
+        coupling = pad_shapes.T @ (shares[:, None] * pad_shapes)
+        self.blocks = rail_blocks(coupling)
+        self.n_loads = load_shapes.shape[0]
+        elements = np.zeros((0, omega_r.size)) if element_shapes is None else np.asarray(element_shapes, dtype=float)
+        floor = SHAPE_RANK_TOLERANCE * (np.linalg.norm(elements, 2) if elements.size else 0.0)
+        self._parts, bases = [], []
+        for modes in self.blocks:
+            u, s, vt = np.linalg.svd(elements[:, modes], full_matrices=False)
+            keep = s > floor
+            bases.append(u[:, keep])
+            self._parts.append((omega_r[modes] ** 2, 2 * damping_ratio * omega_r[modes],
+                                np.ascontiguousarray(coupling[np.ix_(modes, modes)]),
+                                np.vstack([load_shapes[:, modes], s[keep, None] * vt[keep]]).T.copy()))
+        self._bases = bases                                               # Q_b, (n_d, r_b)
+        self._observe = observe_shapes[:, np.concatenate(self.blocks)]   # columns in block order
 
     def __call__(self, omega, pad_stiffness, element_stiffness=None, symbols=None):
         """(n_f, n_o, n_c) receptances.
@@ -111,30 +127,123 @@ class RailReceptance:
         `integrator_symbols` for those of a time integrator).
         """
         s1, s2 = (1j * omega, -omega**2) if symbols is None else symbols
-        n_f, n_c, n_d = omega.size, self.load_shapes.shape[0], self.element_shapes.shape[0]
-        n_o = self.observe_shapes.shape[0]
-        rows = np.vstack([self.observe_shapes, self.element_shapes])
-        loads = np.vstack([self.load_shapes, self.element_shapes])
-        solved = np.zeros((n_f, n_o + n_d, n_c + n_d), dtype=complex)   # [O; Phi_d] A0^-1 [L; Phi_d]^T
-        for modes in self.blocks:
-            g = self.coupling[np.ix_(modes, modes)]
-            w_r = self.omega_r[modes]
-            rhs = loads[:, modes].T.astype(complex)
-            chunk = max(1, BATCH_ENTRIES // max(1, modes.size**2))
-            for start in range(0, n_f, chunk):
-                part = slice(start, start + chunk)
-                diagonal = w_r**2 + s2[part, None] + 2 * self.damping_ratio * w_r * s1[part, None]
-                a = pad_stiffness[start:start + chunk, None, None] * g
-                a[:, np.arange(modes.size), np.arange(modes.size)] += diagonal
-                x = np.linalg.solve(a, np.broadcast_to(rhs, (a.shape[0],) + rhs.shape))
-                solved[start:start + chunk] += rows[:, modes] @ x
-        out = solved[:, :n_o, :n_c]
-        if n_d:
-            z = np.asarray(element_stiffness, dtype=complex)
-            capacitance = np.eye(n_d) + z[:, :, None] * solved[:, n_o:, n_c:]
-            correction = np.linalg.solve(capacitance, z[:, :, None] * solved[:, n_o:, :n_c])
-            out = out - solved[:, :n_o, n_c:] @ correction
+        s1, s2, pad_stiffness = (np.ascontiguousarray(np.broadcast_to(x, omega.shape), dtype=complex)
+                                 for x in (s1, s2, pad_stiffness))
+        z = None if element_stiffness is None else np.asarray(element_stiffness, dtype=complex)
+        n_r = self._observe.shape[1]
+        out = np.empty((omega.size, self._observe.shape[0], self.n_loads), dtype=complex)
+        chunk = max(1, BATCH_ENTRIES // (n_r * max(part[3].shape[1] for part in self._parts)))
+        for start in range(0, omega.size, chunk):
+            part = slice(start, start + chunk)
+            out[part] = self._solve_chunk(s1[part], s2[part], pad_stiffness[part], None if z is None else z[part])
         return out
+
+    def _solve_chunk(self, s1, s2, pad_stiffness, z):
+        """Receptances (n_f, n_o, n_c) of one batch of frequencies; modal arrays are (modes, n_f, columns)."""
+        n_c = self.n_loads
+        solved = []                                                  # A0^-1 [L_b; R_b]^T, (m_b, n_f, n_c + r_b)
+        for stiffness, damping, coupling, loads in self._parts:
+            x = np.empty((stiffness.size, s1.size, loads.shape[1]), dtype=complex)
+            _solve_block(coupling, stiffness, damping, loads, s1, s2, pad_stiffness, x)
+            solved.append(x)
+        modal = np.concatenate([x[..., :n_c] for x in solved])          # A0^-1 L^T
+        if z is not None and z.shape[1]:
+            # [Phi_d A0^-1 L^T | Phi_d A0^-1 Phi_d^T] = sum_b Q_b [R_b x_L | R_b x_R Q_b^T]
+            projected = []
+            for (*_, loads), x, q in zip(self._parts, solved, self._bases):
+                rx = _real_left_product(loads[:, n_c:].T, x)
+                projected.append(np.concatenate([rx[..., :n_c], rx[..., n_c:] @ q.T], axis=2))
+            basis = np.hstack(self._bases)
+            products = _real_left_product(basis, np.concatenate(projected)).transpose(1, 0, 2)
+            capacitance = np.eye(z.shape[1]) + z[:, :, None] * products[..., n_c:]
+            correction = np.linalg.solve(capacitance, z[:, :, None] * products[..., :n_c])
+            # A^-1 L^T = A0^-1 L^T - A0^-1 Phi_d^T correction, A0^-1 Phi_d^T = x_R Q_b^T in block b
+            weights = _real_left_product(basis.T, correction.transpose(1, 0, 2))
+            rows, column = 0, 0
+            for x in solved:
+                for j in range(x.shape[2] - n_c):
+                    modal[rows:rows + x.shape[0]] -= x[:, :, n_c + j, None] * weights[column + j]
+                rows, column = rows + x.shape[0], column + x.shape[2] - n_c
+        return _real_left_product(self._observe, modal).transpose(1, 0, 2)
+
+
+def _real_left_product(real, stack):
+    """(k, n_f, c): ``real @ stack[:, f, :]`` for a real (k, m) matrix and a complex (m, n_f, c) stack, as
+    one real matrix product."""
+    m, n_f, c = stack.shape
+    columns = np.ascontiguousarray(stack).view(float).reshape(m, -1)
+    return (real @ columns).view(complex).reshape(real.shape[0], n_f, c)
+
+
+#: Frequencies per tile of `_solve_block` (innermost, vectorised).
+SOLVE_TILE = 32
+
+
+@njit(cache=True, fastmath=True)
+def _solve_block(coupling, stiffness, damping, loads, s1, s2, pad_stiffness, out):
+    """out (m, n_f, c) = A(omega)^-1 loads for ``A = diag(stiffness + s2 + s1 damping) + k_pad coupling``
+    at each frequency: Gaussian elimination with partial pivoting (as LAPACK getrf, pivot by
+    |re| + |im|), frequencies innermost in tiles of `SOLVE_TILE`, real and imaginary parts apart.
+
+    coupling (m, m), stiffness (m,) 1/s^2, damping (m,) 1/s, loads (m, c) real; s1, s2 (n_f,) the
+    velocity and acceleration symbols; pad_stiffness (n_f,) k_pad, N/m (all complex)."""
+    m, c, n_f = stiffness.size, loads.shape[1], s1.size
+    n = m + c
+    re = np.empty((m, n, SOLVE_TILE))
+    im = np.empty((m, n, SOLVE_TILE))
+    for start in range(0, n_f, SOLVE_TILE):
+        tile = min(SOLVE_TILE, n_f - start)
+        for i in range(m):                                           # [A | loads]
+            for j in range(m):
+                for t in range(tile):
+                    re[i, j, t] = pad_stiffness[start + t].real * coupling[i, j]
+                    im[i, j, t] = pad_stiffness[start + t].imag * coupling[i, j]
+            for t in range(tile):
+                d = stiffness[i] + s2[start + t] + s1[start + t] * damping[i]
+                re[i, i, t] += d.real
+                im[i, i, t] += d.imag
+            for j in range(c):
+                for t in range(tile):
+                    re[i, m + j, t] = loads[i, j]
+                    im[i, m + j, t] = 0.0
+        for p in range(m):                                           # elimination
+            for t in range(tile):
+                row, best = p, abs(re[p, p, t]) + abs(im[p, p, t])
+                for i in range(p + 1, m):
+                    size = abs(re[i, p, t]) + abs(im[i, p, t])
+                    if size > best:
+                        row, best = i, size
+                if row != p:
+                    for j in range(p, n):
+                        re[p, j, t], re[row, j, t] = re[row, j, t], re[p, j, t]
+                        im[p, j, t], im[row, j, t] = im[row, j, t], im[p, j, t]
+            for i in range(p + 1, m):
+                for t in range(tile):
+                    pr, pi, ar, ai = re[p, p, t], im[p, p, t], re[i, p, t], im[i, p, t]
+                    size = pr * pr + pi * pi
+                    re[i, p, t] = (ar * pr + ai * pi) / size
+                    im[i, p, t] = (ai * pr - ar * pi) / size
+                for j in range(p + 1, n):
+                    for t in range(tile):
+                        lr, li, br, bi = re[i, p, t], im[i, p, t], re[p, j, t], im[p, j, t]
+                        re[i, j, t] -= lr * br - li * bi
+                        im[i, j, t] -= lr * bi + li * br
+        for p in range(m - 1, -1, -1):                               # back substitution
+            for j in range(m, n):
+                for q in range(p + 1, m):
+                    for t in range(tile):
+                        ur, ui, xr, xi = re[p, q, t], im[p, q, t], re[q, j, t], im[q, j, t]
+                        re[p, j, t] -= ur * xr - ui * xi
+                        im[p, j, t] -= ur * xi + ui * xr
+                for t in range(tile):
+                    pr, pi, ar, ai = re[p, p, t], im[p, p, t], re[p, j, t], im[p, j, t]
+                    size = pr * pr + pi * pi
+                    re[p, j, t] = (ar * pr + ai * pi) / size
+                    im[p, j, t] = (ai * pr - ar * pi) / size
+        for i in range(m):
+            for t in range(tile):
+                for j in range(c):
+                    out[i, start + t, j] = complex(re[i, m + j, t], im[i, m + j, t])
 
 
 def integrator_symbols(freq_hz, step_s, spectral_radius):

@@ -73,44 +73,80 @@ def berg_trial(x, x0, x_last, f_last, direction, x_ref, f_ref, x2, f_max):
     return force, tangent
 
 
+@njit(cache=True)
+def berg_commit(x, state):
+    """Accept the displacements x (m) for Berg elements with the (8, n) state of `berg_trial` (x0, x_last,
+    f_last, direction, x_ref, f_ref, x2, f_max; updated in place, as `BergStepper.commit`); returns the
+    forces (N)."""
+    force, _ = berg_trial(x, state[0], state[1], state[2], state[3], state[4], state[5], state[6], state[7])
+    for i in range(x.size):
+        xi = x[i] - state[0, i]
+        step = np.sign(xi - state[1, i])
+        if step != 0.0 and step == -state[3, i]:
+            state[4, i] = state[1, i]
+            state[5, i] = state[2, i]
+        if step != 0.0:
+            state[3, i] = step
+        state[1, i] = xi
+        state[2, i] = force[i]
+    return force
+
+
 @njit(cache=True, fastmath=True)
-def block_product(row_offsets, row_sizes, column_offsets, column_sizes, blocks, x, out, scale, accumulate):
+def block_product(row_offsets, row_sizes, column_offsets, column_sizes, columns, x, out, scale, accumulate):
     """out (+)= scale B x for a block-diagonal B (blocks on the diagonal of the block order, not
     necessarily square): block b maps x[:, column_offsets[b] + j] to out[:, row_offsets[b] + i] with
-    blocks[b, i, j], i < row_sizes[b], j < column_sizes[b]; x and out (n_rails, .), each rail at once."""
+    B_b[i, j] = columns[b, j, i] (each block stored by columns, zero padded to the width, so that the
+    inner loop runs over contiguous memory), i < row_sizes[b], j < column_sizes[b]; x and out (2, .):
+    both rails in one pass."""
+    x0, x1 = x[0], x[1]
+    width = columns.shape[2]
+    total0 = np.empty(width)
+    total1 = np.empty(width)
     for b in range(row_offsets.size):
         row, column = row_offsets[b], column_offsets[b]
+        total0[:] = 0.0
+        total1[:] = 0.0
+        for j in range(column_sizes[b]):
+            weight0, weight1 = x0[column + j], x1[column + j]
+            entries = columns[b, j]
+            for i in range(width):
+                total0[i] += entries[i] * weight0
+                total1[i] += entries[i] * weight1
         for i in range(row_sizes[b]):
-            for r in range(x.shape[0]):
-                total = 0.0
-                for j in range(column_sizes[b]):
-                    total += blocks[b, i, j] * x[r, column + j]
-                if accumulate:
-                    out[r, row + i] += scale * total
-                else:
-                    out[r, row + i] = scale * total
+            if accumulate:
+                out[0, row + i] += scale * total0[i]
+                out[1, row + i] += scale * total1[i]
+            else:
+                out[0, row + i] = scale * total0[i]
+                out[1, row + i] = scale * total1[i]
 
 
 @njit(cache=True, fastmath=True)
 def rows_product(rows, x, out):
-    """out = x rows^T for rows (n_rows, n) and x (n_rails, n): each row read once for every rail."""
+    """out = x rows^T for rows (n_rows, n) and x (2, n): each row read once for both rails."""
+    x0, x1 = x[0], x[1]
     for k in range(rows.shape[0]):
-        for r in range(x.shape[0]):
-            total = 0.0
-            for i in range(rows.shape[1]):
-                total += rows[k, i] * x[r, i]
-            out[r, k] = total
+        row = rows[k]
+        total0 = 0.0
+        total1 = 0.0
+        for i in range(row.size):
+            total0 += row[i] * x0[i]
+            total1 += row[i] * x1[i]
+        out[0, k] = total0
+        out[1, k] = total1
 
 
 @njit(cache=True, fastmath=True)
 def rows_load(rows, weights, out, scale):
-    """out += scale weights rows for rows (n_rows, n) and weights (n_rails, n_rows)."""
+    """out += scale weights rows for rows (n_rows, n), weights (2, n_rows), out (2, n)."""
+    out0, out1 = out[0], out[1]
     for k in range(rows.shape[0]):
-        for r in range(out.shape[0]):
-            w = scale * weights[r, k]
-            if w != 0.0:
-                for i in range(rows.shape[1]):
-                    out[r, i] += w * rows[k, i]
+        row = rows[k]
+        w0, w1 = scale * weights[0, k], scale * weights[1, k]
+        for i in range(row.size):
+            out0[i] += w0 * row[i]
+            out1[i] += w1 * row[i]
 
 
 @njit(cache=True, fastmath=True)
@@ -123,7 +159,7 @@ def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets
     (n_rails, n) gravity and the FD history; modal_c, omega2 (n,) diagonal damping and stiffness;
     stiffness_blocks (k_Z G) and inverse_blocks (of the block part of M_eff) by `block_product`; the
     dampers (n_d, n) with c (n_d); the Woodbury factors U^T (n_d, n) and W (n_d, n_d); rows R (n_R, n).
-    Fills aux_base, q_pred, v_pred, a_free (n_rails, n) and y_free = R (q_pred + h^2 beta r a_free)."""
+    Fills aux_base, q_pred, v_pred, a_free (2, n) and y_free = R (q_pred + h^2 beta r a_free) (2, n_R)."""
     h, alpha_m, alpha_f, gamma, beta, r = constants
     n_rails, n = q.shape
     load = np.empty((n_rails, n))
@@ -138,13 +174,21 @@ def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets
     if n_d:
         rates = np.empty((n_rails, n_d))
         rows_product(damper_shapes, v_pred, rates)
-        rows_load(damper_shapes, rates * damper_c, load, -1.0)
+        for k in range(n_rails):
+            for i in range(n_d):
+                rates[k, i] *= damper_c[i]
+        rows_load(damper_shapes, rates, load, -1.0)
     block_product(offsets, sizes, offsets, sizes, stiffness_blocks, q_pred, load, -1.0, True)
     block_product(offsets, sizes, offsets, sizes, inverse_blocks, load, a_free, 1.0, False)
     if n_d:
         projected = np.empty((n_rails, n_d))
         rows_product(woodbury_ut, load, projected)
-        rows_load(woodbury_ut, projected @ woodbury_w.T, a_free, -1.0)
+        corrected = np.zeros((n_rails, n_d))
+        for k in range(n_rails):
+            for i in range(n_d):
+                for j in range(n_d):
+                    corrected[k, i] += woodbury_w[i, j] * projected[k, j]
+        rows_load(woodbury_ut, corrected, a_free, -1.0)
     moved = np.empty((n_rails, n))
     for k in range(n_rails):
         for i in range(n):
@@ -235,3 +279,51 @@ def solve_contacts(kind, approach0, deflection0, compliance, first, second, thir
         if largest <= tolerance_N:
             return iteration + 1, tangent
     return -1, tangent
+
+
+@njit(cache=True)
+def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain, primary_base, primary_friction,
+                   primary_state, gravity, load_rows, vehicle_stiffness, irregularity, rail_top, deflection0,
+                   compliance, kind, first, second, third, friction, berg_state, contact_force, friction_force,
+                   tolerance_N, out, deflections):
+    """Generalized forces on the vehicle's coordinates (`cvts_mbs.solvers.time_domain.VehicleSide.load`)
+    at the trial state (q, v) of the co-simulation, with the contacts and pad friction solved through the
+    track's one-step compliance (`solve_contacts`).
+
+    rows (n_s + n_p + 8, n_side): secondary, primary and the wheel part of the contacts; rate_rows
+    (n_s, n_side); secondary k (N/m), c (N s/m); primary FD Zener as the affine law of the step
+    ``primary_base + primary_gain x`` (N, N/m) plus, with ``primary_friction``, Berg (``primary_state`` as
+    ``berg_state``); gravity (n_side), load_rows (n_side, n_s + n_p + 8) = -rows^T, the vehicle's
+    coupling stiffness (9, 9) on the first 9 coordinates; irregularity and rail_top (8) at the contacts,
+    m; the rest as `solve_contacts`. Fills ``out`` (n_side) and ``deflections`` (n_s + n_p + 8: secondary,
+    primary, contact approach from the wheels and input); returns the iterations (-1: not converged)."""
+    n_s = secondary_k.size
+    n_p = primary_gain.size
+    side = rows @ q
+    rate = rate_rows @ v
+    element = np.empty(n_s + n_p + 8)
+    for i in range(n_s):
+        element[i] = secondary_k[i] * side[i] + secondary_c[i] * rate[i]
+    primary = side[n_s:n_s + n_p].copy()
+    for i in range(n_p):
+        element[n_s + i] = primary_base[i] + primary_gain[i] * primary[i]
+    if primary_friction:
+        f_berg, _ = berg_trial(primary, primary_state[0], primary_state[1], primary_state[2], primary_state[3],
+                               primary_state[4], primary_state[5], primary_state[6], primary_state[7])
+        for i in range(n_p):
+            element[n_s + i] += f_berg[i]
+    approach0 = np.empty(8)
+    for k in range(8):
+        approach0[k] = side[n_s + n_p + k] + irregularity[k] + rail_top[k]
+    iterations, _ = solve_contacts(kind, approach0, deflection0, compliance, first, second, third, friction, berg_state,
+                                   contact_force, friction_force, tolerance_N)
+    for k in range(8):
+        element[n_s + n_p + k] = contact_force[k]
+    for i in range(side.size):
+        deflections[i] = side[i]
+    for k in range(8):
+        deflections[n_s + n_p + k] = approach0[k]
+    result = gravity + load_rows @ element
+    result[:9] -= vehicle_stiffness @ q[:9]
+    out[:] = result
+    return iterations

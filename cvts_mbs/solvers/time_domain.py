@@ -397,16 +397,27 @@ class TimeResult:
 
 
 class _Recorder:
-    """Preallocated histories, filled once per accepted step."""
+    """Preallocated histories, filled once per accepted step.
 
-    def __init__(self, model, forces, n_steps, record_every, progress):
+    ``blocks``: index arrays into the model's coordinates in which the engine hands over its state
+    (`record`); default one block of all coordinates in model order. The outputs are computed only at the
+    kept steps (every ``record_every``-th), directly from those blocks.
+    """
+
+    def __init__(self, model, forces, n_steps, record_every, progress, blocks=None):
         self.model = model
         self.forces = forces
         self.every = int(record_every)
         n_rows = n_steps // self.every + 1
         self.names = list(model.outputs)
         # dense transpose: (3, n_q) @ (n_q, n_out) is ~4x faster per step than the sparse product
-        self.output_columns = sp.vstack([model.outputs[name] for name in self.names]).T.toarray()
+        self.full_columns = sp.vstack([model.outputs[name] for name in self.names]).T.toarray()
+        blocks = [np.arange(model.n_q)] if blocks is None else blocks
+        # per block only the outputs that read it: (rows of the block, output indices)
+        self.output_columns = []
+        for index in blocks:
+            used = np.flatnonzero(np.any(self.full_columns[index] != 0, axis=0))
+            self.output_columns.append((np.ascontiguousarray(self.full_columns[np.ix_(index, used)]), used))
         sizes = np.cumsum([0] + [model.outputs[name].shape[0] for name in self.names])
         self.output_slices = {name: slice(a, b) for name, a, b in zip(self.names, sizes[:-1], sizes[1:])}
         self.kinematics = {kind: np.full((n_rows, sizes[-1]), np.nan)
@@ -419,17 +430,25 @@ class _Recorder:
         self.time = np.full(n_rows, np.nan)
         self.count = 0
         self.step = 0
+        self.stamps = [None, None]   # wall clock at the first and the last accepted step
         self.bar = None
         if progress:
             from tqdm import tqdm
 
             self.bar = tqdm(total=n_steps, unit="step", desc="time domain", mininterval=1.0)
 
+    def _outputs(self, parts):
+        """(n_out, 3) output displacements, velocities, accelerations from the (3, n_b) state blocks."""
+        values = np.zeros((self.full_columns.shape[1], 3))
+        for part, (columns, used) in zip(parts, self.output_columns):
+            values[used] += (part @ columns).T
+        return values
+
     def initial(self, q, forces=None):
         """Record the static start (t = 0, at rest); ``forces`` the element forces there (default: from the
         force model)."""
         rest = np.zeros_like(q)
-        values = (np.vstack([q, rest, rest]) @ self.output_columns).T
+        values = (np.vstack([q, rest, rest]) @ self.full_columns).T
         self._store(values, 0.0, self.forces.element_forces(q, rest, 0.0) if forces is None else forces)
 
     def _store(self, values, t, f):
@@ -446,25 +465,32 @@ class _Recorder:
 
     def __call__(self, q, v, a, t):
         """Post-step of the monolithic engine: commit the step's histories, then `record`."""
-        return self.record(q, v, a, t, self.forces.element_forces(q, v, t, commit=True))
+        return self.record(lambda: [np.vstack([q, v, a])], t, self.forces.element_forces(q, v, t, commit=True))
 
-    def record(self, q, v, a, t, f):
-        """One accepted step with element forces f: its outputs are computed and kept every
-        ``record_every``-th step; a non-finite contact force, or an output displacement beyond
+    def record(self, state, t, f):
+        """One accepted step with element forces f; ``state()`` returns the (3, n_b) blocks of (q, v, a)
+        (called at the kept steps only). A non-finite contact force, or an output displacement beyond
         `DIVERGENCE_LIMIT_M` at a kept step, ends the run (SolverError)."""
         self.step += 1
+        self.stamps[self.stamps[0] is not None] = time.perf_counter()
         if self.bar is not None:
             self.bar.update(1)
         if not np.all(np.isfinite(f["wheel_rail"])):
             raise SolverError(f"time integration diverged at t = {t:.6g} s (non-finite wheel-rail force)")
         if self.step % self.every:
             return True
-        values = (np.vstack([q, v, a]) @ self.output_columns).T
+        values = self._outputs(state())
         self._store(values, t, f)
         largest = np.max(np.abs(values[:, 0]))
         if not largest <= DIVERGENCE_LIMIT_M:   # also catches NaN
             raise SolverError(f"time integration diverged at t = {t:.6g} s (an output displacement of {largest:.3g} m)")
         return True
+
+    def wall_s_per_step(self):
+        """Wall time per accepted step between the first and the last (setup excluded), s; NaN below 2."""
+        if self.step < 2:
+            return float("nan")
+        return (self.stamps[1] - self.stamps[0]) / (self.step - 1)
 
     def result(self, status, metadata):
         if self.bar is not None:
@@ -583,7 +609,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
         from .cosim import CosimForces
 
         forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius)
-        recorder = _Recorder(model, forces, n_steps, every, progress)
+        recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks())
         recorder.initial(state.q, forces.initial_forces())
         post_step = lambda q, v, a, t: recorder.record(*forces.accept(q, v, a, t))  # noqa: E731
         run = lambda: integrate_coupled(rigid, flexible[:4], forces, post_step, step, n_steps,  # noqa: E731
@@ -608,7 +634,8 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
             "contact": contact, "newton_tolerances": list(newton_tolerances), "scheme": scheme,
             "integrator": integrator, "engine": engine,
             "spectral_radius": spectral_radius,
-            "static_wheel_load_N": state.wheel_loads_N.tolist(), "wall_time_s": wall, "status": status,
+            "static_wheel_load_N": state.wheel_loads_N.tolist(), "wall_time_s": wall,
+            "wall_s_per_step": recorder.wall_s_per_step(), "status": status,
             "versions": {name: version(name) for name in ("cvts-mbs", "exudyn", "numpy", "scipy")},
             **(metadata or {})}
     return recorder.result(status, info)

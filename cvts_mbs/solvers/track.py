@@ -79,10 +79,11 @@ class _Blocks:
         self.width = int(self.sizes.max())
 
     def pack(self, matrices):
-        """(n_b, k, k) array of the blocks (each at most k x k), zero padded."""
+        """(n_b, k, k) array of the blocks (each at most k x k) by columns, zero padded: out[b, j, i] is
+        entry (i, j) of block b (the layout of `cvts_mbs.solvers.kernels.block_product`)."""
         out = np.zeros((len(matrices), self.width, self.width))
         for b, matrix in enumerate(matrices):
-            out[b, :matrix.shape[0], :matrix.shape[1]] = matrix
+            out[b, :matrix.shape[1], :matrix.shape[0]] = matrix.T
         return out
 
 
@@ -98,7 +99,7 @@ class TrackSubstructure:
     memory, scheme : the pads' FD memory and time discretisation (`FractionalZener.stepper`)
 
     ``rows`` (n_R, n_r) = [rail top at the 4 contacts; pad means] and ``compliance`` (n_R, n_R) H, in the
-    model's mode order; `state` gives q, v, a in the model's mode order.
+    model's mode order; the state ``q``, ``v``, ``a`` (2, n_r) is in the block order ``order``.
     """
 
     def __init__(self, model, static_q, step_s, spectral_radius, memory="fast", scheme="gl"):
@@ -124,7 +125,7 @@ class TrackSubstructure:
         self.damper_c = dampers.damping[:n_d].copy()
         self.omega2 = model.stiffness.diagonal()[rail0][order]
         self.modal_c = model.damping.diagonal()[rail0][order]
-        gravity = np.vstack([model.gravity[rail0], model.gravity[rail1]])[:, order]
+        gravity = np.ascontiguousarray(np.vstack([model.gravity[rail0], model.gravity[rail1]])[:, order])
 
         # G = V L V^T per block: the pads' FD law on the significant directions z = V^T q
         g_blocks = [coupling[np.ix_(g, g)] for g in groups]
@@ -137,7 +138,7 @@ class TrackSubstructure:
         self.spreading = blocks.pack([v * values for v, values in kept])    # V L: z -> modes
         self.n_z = int(self.z_blocks.sizes.sum())
         truncated = [v @ (values[:, None] * v.T) for v, values in kept]     # G without the dropped directions
-        q0 = np.vstack([static_q[rail0], static_q[rail1]])[:, order]
+        q0 = np.ascontiguousarray(np.vstack([static_q[rail0], static_q[rail1]])[:, order])
         self.pad_zener = pad_zener_stepper(model, h, memory, scheme, self._directions(q0).ravel())
         gain = float(self.pad_zener.tangent()[0])
         self.stiffness_blocks = blocks.pack([gain * g for g in truncated])
@@ -156,16 +157,15 @@ class TrackSubstructure:
         self.load_response_t = np.ascontiguousarray(response)
         self.compliance = h**2 * beta * r * (rows @ response.T)
         self.gravity = gravity
-        self.q, self.v = q0.copy(), np.zeros_like(q0)
-        self.a, self.aux = np.zeros_like(q0), np.zeros_like(q0)
-        self._scratch = [np.zeros_like(q0) for _ in range(4)]               # aux_base, q_pred, v_pred, a_free
+        self.q, self.v, self.a, self.aux = q0.copy(), np.zeros(q0.shape), np.zeros(q0.shape), np.zeros(q0.shape)
+        self._scratch = [np.zeros(q0.shape) for _ in range(4)]              # aux_base, q_pred, v_pred, a_free
         self._y_free = np.zeros((2, rows.shape[0]))
 
     def _block(self, blocks, x):
-        """Block-diagonal product (square blocks of the mode order) of x (n_rails, n_r)."""
+        """Block-diagonal product (square blocks of the mode order) of the rows of x (n_rows, n_r)."""
         out = np.zeros_like(x)
-        block_product(self.offsets, self.sizes, self.offsets, self.sizes, blocks, np.ascontiguousarray(x), out, 1.0,
-                      False)
+        for block, start, size in zip(blocks, self.offsets, self.sizes):
+            out[:, start:start + size] = x[:, start:start + size] @ block[:size, :size]
         return out
 
     def _directions(self, q):
@@ -217,12 +217,3 @@ class TrackSubstructure:
         self.pad_zener.commit(self._directions(self.q).ravel())
         self._static = self._static_load()
         return self._y_free + loads @ self.compliance.T
-
-    def state(self):
-        """(q, v, a), each (2, n_r) in the model's mode order."""
-        out = []
-        for values in (self.q, self.v, self.a):
-            ordered = np.empty_like(values)
-            ordered[:, self.order] = values
-            out.append(ordered)
-        return out
