@@ -151,12 +151,14 @@ def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=No
 
 
 def run_label(run):
-    """``"<integrator>, <FD scheme>, h = <step> s"`` of a `linear_crosscheck` result (or its summary)."""
-    return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s"
+    """``"<integrator>, <FD scheme>, h = <step> s[, <engine>]"`` of a `linear_crosscheck` result (or its
+    summary)."""
+    engine = f", {run['engine']}" if run.get("engine") else ""
+    return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s{engine}"
 
 
 def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True, integrator="generalized-alpha",
-                      scheme="gl"):
+                      scheme="gl", engine=None):
     """Multisine run (friction off, linearised Hertz) and its FRF errors against both frequency solvers.
 
     Parameters
@@ -167,7 +169,7 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
     periods : periods simulated after the fade-in (`FADE_IN_S`); the last one is analysed
     f_max_hz : highest line, Hz
     progress : progress bar of the time-domain run
-    integrator, scheme : time integrator and FD scheme of the run (`simulate`)
+    integrator, scheme, engine : time integrator, FD scheme and engine of the run (`simulate`)
 
     Returns
     -------
@@ -176,7 +178,7 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
         ``discrete`` (the run's discrete symbols: for generalized-alpha the same discrete system, for RK4 the
         same FD discretisation with exact time derivatives, so that what is left is RK4's own error):
         name -> (n_lines, k) FRFs; ``wall_time_s`` of the run; ``errors_continuous``, ``errors_discrete``
-        (`frf_errors` to 2 kHz); ``integrator``, ``scheme``, ``step_s``.
+        (`frf_errors` to 2 kHz); ``integrator``, ``scheme``, ``engine``, ``step_s``.
 
     Raises
     ------
@@ -188,7 +190,7 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
     started = time.perf_counter()
     result = simulate(model, duration, step_s, profile=profile, friction=False, contact="linear",
                       progress=progress, newton_tolerances=CROSSCHECK_NEWTON_TOLERANCES, integrator=integrator,
-                      scheme=scheme)
+                      scheme=scheme, engine=engine)
     wall = time.perf_counter() - started
     if result.status != "completed":
         raise SolverError(f"time-domain run stopped: {result.status}")
@@ -197,7 +199,8 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
     radius = SPECTRAL_RADIUS if integrator == "generalized-alpha" else None
     discrete = frequency_frfs(model, lines, step_s, scheme, radius)
     return {"lines_hz": lines, "time_domain": measured, "continuous": continuous, "discrete": discrete,
-            "wall_time_s": wall, "integrator": integrator, "scheme": scheme, "step_s": step_s, "errors_continuous": frf_errors(measured, continuous, lines, 2000.0),
+            "wall_time_s": wall, "integrator": integrator, "scheme": scheme, "engine": result.metadata["engine"],
+            "step_s": step_s, "errors_continuous": frf_errors(measured, continuous, lines, 2000.0),
             "errors_discrete": frf_errors(measured, discrete, lines, 2000.0)}
 
 

@@ -259,7 +259,7 @@ class _Job:
             self.model, options["duration_s"], options["step_s"], profile=profile, friction=True,
             record_every=options["record_every"], progress=self.progress,
             newton_tolerances=options["newton_tolerances"], integrator=options["integrator"],
-            scheme=options["fd_scheme"],
+            scheme=options["fd_scheme"], engine=options["engine"],
             metadata={"scenario_file": self.scenario.source_file, "irregularity": True, "seed": options["seed"],
                       "defects": []})
         write_time_results(self.written(self.out / "time.h5"), result)
@@ -298,10 +298,11 @@ class _Job:
         period, periods, f_max = self.crosscheck_lengths
         self.linear = linear = linear_crosscheck(self.model, self.options["step_s"], period, periods, f_max,
                                                  progress=self.progress, integrator=self.options["integrator"],
-                                                 scheme=self.options["fd_scheme"])
+                                                 scheme=self.options["fd_scheme"], engine=self.options["engine"])
         self.summary["crosscheck"] = {
             "period_s": period, "periods": periods, "f_max_hz": f_max, "lines": int(linear["lines_hz"].size),
-            "integrator": linear["integrator"], "fd_scheme": linear["scheme"], "step_s": linear["step_s"],
+            "integrator": linear["integrator"], "fd_scheme": linear["scheme"], "engine": linear["engine"],
+            "step_s": linear["step_s"],
             "errors_vs_frequency_solver": linear["errors_continuous"],
             "errors_vs_discrete_frequency_solver": linear["errors_discrete"], "run_wall_time_s": linear["wall_time_s"]}
 

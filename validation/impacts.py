@@ -127,7 +127,7 @@ def run_scenario(name, args, out):
     started = time.perf_counter()
     result = simulate(model, options["duration_s"], options["step_s"], defects=defects,
                       record_every=options["record_every"], progress=False, integrator=options["integrator"],
-                      scheme=options["fd_scheme"], metadata={"scenario_file": scenario.source_file})
+                      scheme=options["fd_scheme"], engine=options["engine"], metadata={"scenario_file": scenario.source_file})
     wall = time.perf_counter() - started
     write_time_results(out / f"{name}.h5", result)
     plotting.time_histories(result, out / name, title=f"{name}: {scenario.rail_model} rail, {scenario.support} support")

@@ -9,7 +9,7 @@ import numpy as np
 from .. import checks
 from ..errors import InputError, SolverError
 from ..elements.grunwald import SCHEMES
-from .time_domain import INPUT_SAMPLES_PER_STEP, NEWTON_TOLERANCES
+from .time_domain import DEFAULT_STEP_S, ENGINES, INPUT_SAMPLES_PER_STEP, NEWTON_TOLERANCES, default_engine
 
 
 def register(subparsers):
@@ -78,13 +78,12 @@ def run_command(args):
 
 #: Keys of a scenario's ``[simulation]`` table (defaults of ``cvts-mbs simulate``).
 SIMULATION_KEYS = ("duration_s", "step_s", "seed", "record_every", "irregularity", "newton_tolerances",
-                   "integrator", "fd_scheme")
+                   "integrator", "fd_scheme", "engine")
 #: Choices of the ``integrator`` and ``fd_scheme`` options, the first the default
 #: (`cvts_mbs.solvers.time_domain.simulate`).
 INTEGRATOR_CHOICES = tuple(INPUT_SAMPLES_PER_STEP)
 FD_SCHEME_CHOICES = tuple(SCHEMES)
-#: Step (s) and seed when neither the command line nor the scenario gives one.
-DEFAULT_STEP_S = 1e-5
+#: Seed when neither the command line nor the scenario gives one (the step: `DEFAULT_STEP_S`).
 DEFAULT_SEED = 1
 #: Samples per shortest wavelength of the random profile (spline error <= 2e-3, `cvts_mbs.excitation.samples`).
 SAMPLES_PER_WAVELENGTH = 10
@@ -113,6 +112,10 @@ def register_simulate(subparsers):
     parser.add_argument("--fd-scheme", choices=FD_SCHEME_CHOICES,
                         help="discretisation of the FD laws: Grünwald-Letnikov (first order) or BDF2 (second "
                              "order) (default: scenario, else gl)")
+    parser.add_argument("--engine", choices=ENGINES,
+                        help="time-domain engine: the co-simulation of the Exudyn vehicle with the compiled track "
+                             "substructure, or every coordinate in Exudyn (the reference) (default: scenario, else "
+                             "cosim; exudyn-monolithic with --integrator rk4)")
     parser.add_argument("--cache-dir", help="modal basis cache directory")
     parser.add_argument("--out", required=True, help="HDF5 results file")
     parser.add_argument("--json", dest="json_path", required=True, help="JSON summary")
@@ -122,12 +125,12 @@ def register_simulate(subparsers):
 
 
 def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record_every=None, irregularity=None,
-                       newton_tolerances=None, integrator=None, fd_scheme=None):
+                       newton_tolerances=None, integrator=None, fd_scheme=None, engine=None):
     """Run options: the given values, else the scenario's ``[simulation]`` table, else the defaults.
 
     Returns a dict with ``duration_s``, ``step_s``, ``seed``, ``record_every``, ``irregularity``
-    (bool), ``newton_tolerances`` (relative, absolute N), ``integrator`` and ``fd_scheme``, validated;
-    raises InputError naming the field.
+    (bool), ``newton_tolerances`` (relative, absolute N), ``integrator``, ``fd_scheme`` and ``engine``
+    (default: `default_engine` of the integrator), validated; raises InputError naming the field.
     """
     source = f"{Path(scenario.source_file).name}: simulation."
     table = dict(scenario.simulation)
@@ -162,6 +165,11 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
     options["newton_tolerances"] = tuple(float(x) for x in checks.positive(name, value))
     for key, given, choices in (("integrator", integrator, INTEGRATOR_CHOICES), ("fd_scheme", fd_scheme, FD_SCHEME_CHOICES)):
         options[key] = checks.choice(*pick(key, given, choices[0]), choices)
+    name, value = pick("engine", engine, None)
+    options["engine"] = default_engine(options["integrator"]) if value is None else checks.choice(name, value, ENGINES)
+    if options["engine"] == "cosim" and options["integrator"] != "generalized-alpha":
+        raise InputError(f"{name}: cosim steps the track with generalized-alpha; integrator {options['integrator']} "
+                         f"needs exudyn-monolithic")
     return options
 
 
@@ -193,6 +201,7 @@ def time_summary(result, defect_names=()):
         "scenario": meta["scenario"], "rail_model": meta["rail_model"], "wheelset_model": meta["wheelset_model"],
         "support": meta["support"], "speed_m_s": meta["speed_m_s"], "duration_s": meta["duration_s"],
         "step_s": meta["step_s"], "integrator": meta.get("integrator"), "fd_scheme": meta.get("scheme"),
+        "engine": meta.get("engine"), "wall_s_per_simulated_s": meta.get("wall_s_per_step", float("nan")) / meta["step_s"],
         "record_every": meta["record_every"], "friction": meta["friction"],
         "seed": meta.get("seed"), "irregularity": meta.get("irregularity"), "defects": list(defect_names),
         "status": result.status, "steps": meta["steps"], "recorded_steps": int(result.time_s.size),
@@ -224,7 +233,7 @@ def run_simulate(args):
     scenario = load_scenario(args.scenario, rail_model=args.rail, wheelset_model=args.wheelset, support=args.support)
     options = simulation_options(scenario, args.duration, args.dt, args.seed, args.record_every,
                                  False if args.no_irregularity else None, args.newton_tolerances, args.integrator,
-                                 args.fd_scheme)
+                                 args.fd_scheme, args.engine)
     radius = load_wheelset(scenario.vehicle.wheelset).wheel_radius_m
     defects = load_defects(scenario.defects, radius, names=args.defects,
                            source=f"{Path(scenario.source_file).name}: ")
@@ -234,7 +243,7 @@ def run_simulate(args):
     result = simulate(model, options["duration_s"], options["step_s"], profile=profile, defects=defects,
                       friction=not args.no_friction, record_every=options["record_every"], progress=args.progress,
                       newton_tolerances=options["newton_tolerances"], integrator=options["integrator"],
-                      scheme=options["fd_scheme"], metadata={"scenario_file": scenario.source_file, "irregularity": options["irregularity"],
+                      scheme=options["fd_scheme"], engine=options["engine"], metadata={"scenario_file": scenario.source_file, "irregularity": options["irregularity"],
                                 "seed": options["seed"] if options["irregularity"] else None,
                                 "defects": [d for d in scenario.defects if d["name"] in names]})
     write_time_results(args.out, result)

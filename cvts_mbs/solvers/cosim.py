@@ -124,9 +124,9 @@ class CosimForces:
             self.primary_friction.state, side.gravity, side.load_rows, side.vehicle_stiffness, side.irregularity(t), top,
             deflection0, compliance, kind, first, second, third, friction, self.pad_friction.state, contact_force,
             friction_force, CONTACT_TOLERANCE_N, self._out, self._deflections)
-        if iterations < 0:
+        if iterations == -1:
             raise SolverError(f"co-simulation: the contact and pad-friction solve did not converge at t = {t:.6g} s")
-        if not np.all(np.isfinite(self._out)):
+        if iterations == -2 or not np.all(np.isfinite(self._out)):
             raise SolverError(f"time integration: non-finite force at t = {t:.6g} s")
         self.solve_iterations += iterations
         self._last = (t, np.array(q), self._deflections.copy(), contact_force.copy(), friction_force.copy())

@@ -115,7 +115,8 @@ class RailReceptance:
             self._parts.append((omega_r[modes] ** 2, 2 * damping_ratio * omega_r[modes],
                                 np.ascontiguousarray(coupling[np.ix_(modes, modes)]),
                                 np.vstack([load_shapes[:, modes], s[keep, None] * vt[keep]]).T.copy()))
-        self._bases = bases                                               # Q_b, (n_d, r_b)
+        self._basis = np.hstack(bases)                                    # [Q_1 .. Q_B], (n_d, sum r_b)
+        self._ranks = np.cumsum([0] + [q.shape[1] for q in bases])       # columns of Q_b in it
         self._observe = observe_shapes[:, np.concatenate(self.blocks)]   # columns in block order
 
     def __call__(self, omega, pad_stiffness, element_stiffness=None, symbols=None):
@@ -148,22 +149,21 @@ class RailReceptance:
             solved.append(x)
         modal = np.concatenate([x[..., :n_c] for x in solved])          # A0^-1 L^T
         if z is not None and z.shape[1]:
+            n_d, ranks = z.shape[1], self._ranks
             # [Phi_d A0^-1 L^T | Phi_d A0^-1 Phi_d^T] = sum_b Q_b [R_b x_L | R_b x_R Q_b^T]
-            projected = []
-            for (*_, loads), x, q in zip(self._parts, solved, self._bases):
+            stacked = np.empty((ranks[-1], s1.size, n_c + n_d), dtype=complex)
+            for lo, hi, (*_, loads), x in zip(ranks[:-1], ranks[1:], self._parts, solved):
                 rx = _real_left_product(loads[:, n_c:].T, x)
-                projected.append(np.concatenate([rx[..., :n_c], rx[..., n_c:] @ q.T], axis=2))
-            basis = np.hstack(self._bases)
-            products = _real_left_product(basis, np.concatenate(projected)).transpose(1, 0, 2)
-            capacitance = np.eye(z.shape[1]) + z[:, :, None] * products[..., n_c:]
+                stacked[lo:hi, :, :n_c] = rx[..., :n_c]
+                np.matmul(rx[..., n_c:], self._basis[:, lo:hi].T, out=stacked[lo:hi, :, n_c:])
+            products = _real_left_product(self._basis, stacked).transpose(1, 0, 2)
+            capacitance = np.eye(n_d) + z[:, :, None] * products[..., n_c:]
             correction = np.linalg.solve(capacitance, z[:, :, None] * products[..., :n_c])
             # A^-1 L^T = A0^-1 L^T - A0^-1 Phi_d^T correction, A0^-1 Phi_d^T = x_R Q_b^T in block b
-            weights = _real_left_product(basis.T, correction.transpose(1, 0, 2))
-            rows, column = 0, 0
-            for x in solved:
-                for j in range(x.shape[2] - n_c):
-                    modal[rows:rows + x.shape[0]] -= x[:, :, n_c + j, None] * weights[column + j]
-                rows, column = rows + x.shape[0], column + x.shape[2] - n_c
+            weights = _real_left_product(self._basis.T, np.ascontiguousarray(correction.transpose(1, 0, 2)))
+            rows = np.cumsum([0] + [x.shape[0] for x in solved])
+            for lo, hi, start, stop, x in zip(ranks[:-1], ranks[1:], rows[:-1], rows[1:], solved):
+                _subtract_products(modal[start:stop], x, weights[lo:hi])
         return _real_left_product(self._observe, modal).transpose(1, 0, 2)
 
 
@@ -246,6 +246,20 @@ def _solve_block(coupling, stiffness, damping, loads, s1, s2, pad_stiffness, out
                     out[i, start + t, j] = complex(re[i, m + j, t], im[i, m + j, t])
 
 
+@njit(cache=True)
+def _subtract_products(modal, solved, weights):
+    """modal[:, f] -= solved[:, f, n_c:] @ weights[:, f] in place: modal (m, n_f, n_c), solved (m, n_f,
+    n_c + r), weights (r, n_f, n_c)."""
+    m, n_f, n_c = modal.shape
+    for i in range(m):
+        for f in range(n_f):
+            for k in range(n_c):
+                total = modal[i, f, k]
+                for j in range(weights.shape[0]):
+                    total -= solved[i, f, n_c + j] * weights[j, f, k]
+                modal[i, f, k] = total
+
+
 def integrator_symbols(freq_hz, step_s, spectral_radius):
     """(s1, s2): the factors that turn a displacement amplitude into the velocity and acceleration
     amplitudes in the steady state of generalized-alpha (Arnold-Bruels form, as Exudyn) with step h and
@@ -270,9 +284,98 @@ def integrator_symbols(freq_hz, step_s, spectral_radius):
     return g * (z - 1) / (h * denominator), (z - 1) ** 2 / (h**2 * p * denominator)
 
 
-def _vehicle_blocks(model):
-    """Indices of the vehicle-side coordinates (car body, bogies, wheelsets)."""
-    return np.arange(model.blocks["wheelset_3"].stop)
+#: Vehicle outputs (`CoupledModel.outputs`) observed by the frequency solver, in `_Vehicle.observe` order.
+VEHICLE_OUTPUTS = ("car_body", "bogie", "wheelset")
+
+
+class _Vehicle:
+    """The vehicle (car body, bogies, wheelsets) on rigid rails: ``A_g(omega) = s2 M + K + s1 C +
+    sum_g rows_g^T diag(k_g) rows_g`` over the secondary, primary and linearised Hertz springs (fixed
+    rail side). The wheelsets are coupled only through the bogies (checked), so A_g is solved by
+    eliminating each wheelset's block first, then the car body and bogies; grounded on the Hertz
+    springs, every block is regular down to omega = 0.
+    """
+
+    def __init__(self, model):
+        index = np.arange(model.blocks["wheelset_3"].stop)
+        dense = lambda rows: rows[:, index].toarray()                                   # noqa: E731
+        self.mass = model.mass[index]
+        self.stiffness, self.damping = dense(model.stiffness[index]), dense(model.damping[index])
+        groups = model.groups
+        self.secondary, self.primary, self.contacts = (dense(groups[name].rows) for name in ("secondary", "primary", "contacts"))
+        #: observed rows: contact displacements (8), primary deflections (8), car body (1), bogies (2), wheelsets (8)
+        self.observe = np.vstack([self.contacts, self.primary] + [dense(model.outputs[name]) for name in VEHICLE_OUTPUTS])
+        self.wheelsets = [np.arange(index.size)[model.blocks[f"wheelset_{j}"]] for j in range(4)]
+        self.border = np.setdiff1d(index, np.concatenate(self.wheelsets))
+        touched = np.abs(self.stiffness) + np.abs(self.damping) + sum(np.abs(r).T @ np.abs(r) for r in
+                                                                       (self.secondary, self.primary, self.contacts))
+        for j, w in enumerate(self.wheelsets):
+            if np.any(touched[np.ix_(w, np.concatenate(self.wheelsets[:j] + self.wheelsets[j + 1:]))]):
+                raise SolverError("frequency solver: wheelsets coupled other than through the bogies")
+
+    def compliance(self, s1, s2, k_sec, k_prim, k_hertz):
+        """(n_f, 27, 8), m/N: the `observe` rows of ``A_g^-1 rows_c^T`` (response to a unit force at
+        each contact). s1, s2 (n_f,) velocity and acceleration symbols; k_sec (n_f, 4), k_prim
+        (n_f, 8), k_hertz (8,) spring stiffnesses, N/m."""
+        springs = [(self.secondary, k_sec), (self.primary, k_prim),
+                   (self.contacts, np.broadcast_to(k_hertz, (s1.size, k_hertz.size)))]
+
+        def block(a, b):
+            ab = np.ix_(a, b)
+            out = (s2[:, None, None] * np.diag(self.mass)[ab] + self.stiffness[ab]
+                   + s1[:, None, None] * self.damping[ab])
+            return out + sum(np.einsum("ea,fe,eb->fab", rows[:, a], k, rows[:, b]) for rows, k in springs)
+
+        border, n_b = self.border, self.border.size
+        loads = self.contacts.T
+        schur = block(border, border)
+        right = np.broadcast_to(loads[border], schur.shape[:1] + loads[border].shape).astype(complex)
+        eliminated = []
+        for w in self.wheelsets:
+            z = np.linalg.solve(block(w, w), np.concatenate(
+                [block(w, border), np.broadcast_to(loads[w], (s1.size,) + loads[w].shape)], axis=2))
+            coupling = block(border, w)
+            schur -= coupling @ z[..., :n_b]
+            right -= coupling @ z[..., n_b:]
+            eliminated.append(z)
+        x = np.empty((s1.size, loads.shape[0], loads.shape[1]), dtype=complex)
+        x[:, border] = np.linalg.solve(schur, right)
+        for w, z in zip(self.wheelsets, eliminated):
+            x[:, w] = z[..., n_b:] - z[..., :n_b] @ x[:, border]
+        return self.observe @ x
+
+
+@dataclasses.dataclass
+class _Substructures:
+    """What `_solve` needs of a model that depends neither on frequency nor on friction: rail 0's
+    receptance between its contacts and observation rows (contacts, the named rail outputs
+    ``rail_names``, the pad deflections averaged per pad; rail 1 is alike) and the vehicle."""
+
+    receptance: RailReceptance
+    rail_names: list
+    vehicle: _Vehicle
+
+
+def _substructures(model):
+    """The model's `_Substructures`, built at its first solve and kept on the model."""
+    cached = getattr(model, "_frequency_substructures", None)
+    if cached is None:
+        groups, rail_block = model.groups, model.blocks["rail_0"]
+        pads, n_pads = groups["pads"], model.scenario.track.n_pads
+        n_nodes = pads.n_elements // 2
+        pad_shapes = -pads.rows[:n_nodes, rail_block].toarray()          # rail 0 pad nodes
+        shares = pads.shares[:n_nodes]
+        averaging = sp.csr_matrix((shares, (pads.owners[:n_nodes], np.arange(n_nodes))), shape=(n_pads, n_nodes))
+        contact_rail = groups["contacts"].rows[0::2, rail_block].toarray()   # (4, n_r), under wheelsets 1-4
+        names = [name for name in model.outputs if name.startswith("rail_") and name != "rail_contact"]
+        observe = np.vstack([contact_rail] + [model.outputs[name][:, rail_block].toarray() for name in names]
+                            + [averaging @ pad_shapes])
+        dampers = groups["end_dampers"]
+        receptance = RailReceptance(model.rail.omega_rad_s, model.scenario.track.rail_damping_ratio, pad_shapes,
+                                    shares, contact_rail, observe,
+                                    -dampers.rows[:dampers.n_elements // 2, rail_block].toarray())
+        cached = model._frequency_substructures = _Substructures(receptance, names, _Vehicle(model))
+    return cached
 
 
 #: Frequencies of the coarse grid on which the friction amplitudes are iterated (then one fine pass).
@@ -346,73 +449,52 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
     if spectral_radius is not None and dt is None:
         raise InputError("spectral_radius: needs dt (the time step of the integrator)")
     symbols = (1j * omega, -omega**2) if spectral_radius is None else integrator_symbols(freq, dt, spectral_radius)
-    s1, s2 = symbols[0][:, None], symbols[1][:, None]
+    s1, s2 = symbols
     groups = model.groups
     if groups["contacts"].static_force is None:
         raise SolverError("frequency solver: compute the static equilibrium first (static_equilibrium)")
-    speed = model.scenario.speed_m_s
-    rail_block = model.blocks["rail_0"]
-    v_index = _vehicle_blocks(model)
-
-    pads = groups["pads"]
+    parts = _substructures(model)
     n_pads = model.scenario.track.n_pads
-    n_nodes = pads.n_elements // 2
-    pad_shapes = -pads.rows[:n_nodes, rail_block].toarray()          # rail 0 pad nodes
-    shares = pads.shares[:n_nodes]
-    pad_law = model.scenario.track.pad                               # one whole pad
-    averaging = sp.csr_matrix((shares, (pads.owners[:n_nodes], np.arange(n_nodes))), shape=(n_pads, n_nodes))
-    contact_rows = groups["contacts"].rows
-    contact_rail = contact_rows[0::2, rail_block].toarray()   # (4, n_r), rail 0 under wheelsets 1-4
-    names = [name for name in model.outputs if name.startswith("rail_") and name != "rail_contact"]
-    observe = np.vstack([contact_rail] + [model.outputs[name][:, rail_block].toarray() for name in names]
-                        + [averaging @ pad_shapes])
     dampers = groups["end_dampers"]
     n_dampers = dampers.n_elements // 2
-    receptance = RailReceptance(model.rail.omega_rad_s, model.scenario.track.rail_damping_ratio, pad_shapes,
-                                shares, contact_rail, observe, -dampers.rows[:n_dampers, rail_block].toarray())
-    damper_stiffness = dampers.stiffness[None, :n_dampers] + s1 * dampers.damping[None, :n_dampers]
+    damper_stiffness = dampers.stiffness[None, :n_dampers] + s1[:, None] * dampers.damping[None, :n_dampers]
+    k_sec = groups["secondary"].stiffness + s1[:, None] * groups["secondary"].damping       # (n_f, 4)
+    k_hertz = groups["contacts"].element.linear_stiffness(groups["contacts"].static_force)  # (8,)
+    s_r = spectrum.psd_temporal_hz(freq, model.scenario.speed_m_s)
+    primary, pad_law = groups["primary"].element, model.scenario.track.pad                  # pad: one whole pad
 
-    k_hertz = groups["contacts"].element.linear_stiffness(groups["contacts"].static_force)
-    mass_v = model.mass[v_index]
-    stiff_v = model.stiffness[v_index][:, v_index].toarray()
-    damp_v = model.damping[v_index][:, v_index].toarray()
-    sec = groups["secondary"]
-    sec_rows = sec.rows[:, v_index].toarray()
-    prim_rows = groups["primary"].rows[:, v_index].toarray()
-    contact_v = contact_rows[:, v_index].toarray()             # (8, n_v)
+    def stiffness(law, amplitude):
+        if friction and law.friction:
+            return law.complex_stiffness(freq, amplitude, dt=dt, scheme=scheme)
+        return law.zener.complex_stiffness(freq, dt=dt, scheme=scheme)
 
-    primary = groups["primary"].element
     amplitudes = fixed_amplitudes or {"primary": np.full(8, 1e-4), "pads": 1e-4}
     amplitudes = {"primary": np.asarray(amplitudes["primary"]), "pads": float(amplitudes["pads"])}
     iterate = friction and fixed_amplitudes is None
+    k_prim = k_pad = None
     for _ in range(30 if iterate else 1):
-        k_prim = (primary.complex_stiffness(freq, amplitudes["primary"], dt=dt, scheme=scheme)
-                  if friction and primary.friction else primary.zener.complex_stiffness(freq, dt=dt, scheme=scheme))
-        k_pad = (pad_law.complex_stiffness(freq, amplitudes["pads"], dt=dt, scheme=scheme)
-                 if friction and pad_law.friction else pad_law.zener.complex_stiffness(freq, dt=dt, scheme=scheme))[:, 0]
-        rec = receptance(omega, k_pad, damper_stiffness, symbols)   # (n_f, n_o, 4)
-        r_cc = rec[:, :4, :]
-        k_sec = sec.stiffness + s1 * sec.damping                    # (n_f, 4)
-        a_v = (s2[..., None] * np.diag(mass_v) + stiff_v + s1[..., None] * damp_v
-               + (sec_rows.T[None] * k_sec[:, None, :]) @ sec_rows
-               + (prim_rows.T[None] * k_prim[:, None, :]) @ prim_rows)
-        # contact compliance: (1/k_h) I + rail receptance of the contact's own rail (block per rail)
-        y_inv = np.zeros((omega.size, 8, 8), dtype=complex)
-        for side in range(2):
-            idx = np.arange(side, 8, 2)
-            y_inv[:, idx[:, None], idx[None, :]] = r_cc
-        y_inv[:, np.arange(8), np.arange(8)] += 1.0 / k_hertz
-        y = np.linalg.inv(y_inv)
-        reduced = a_v + contact_v.T[None] @ y @ contact_v
-        rhs = -(contact_v.T[None] @ (y @ r_unit[..., None]))[..., 0]
-        v = np.linalg.solve(reduced, rhs[..., None])[..., 0]        # (n_f, n_v)
-        force = (y @ (v @ contact_v.T + r_unit)[..., None])[..., 0]  # contact forces p (8)
-        rail_obs = -(rec @ force[:, 0::2, None])[..., 0]             # rail 0 observation displacements
-        rail_obs_left = -(rec @ force[:, 1::2, None])[..., 0]        # rail 1
-        s_r = spectrum.psd_temporal_hz(freq, speed)
+        # the rail and vehicle solves are redone only where their stiffness changed
+        new_prim, new_pad = stiffness(primary, amplitudes["primary"]), stiffness(pad_law, amplitudes["pads"])[:, 0]
+        if k_pad is None or not np.array_equal(new_pad, k_pad):
+            k_pad = new_pad
+            rec = parts.receptance(omega, k_pad, damper_stiffness, symbols)      # (n_f, n_o, 4), rail 0
+            r_contact = np.zeros((freq.size, 8, 8), dtype=complex)               # both rails alike
+            for side in range(2):
+                r_contact[:, side::2, side::2] = rec[:, :4]
+        if k_prim is None or not np.array_equal(new_prim, k_prim):
+            k_prim = new_prim
+            compliance = parts.vehicle.compliance(s1, s2, k_sec, k_prim, k_hertz)   # (n_f, 27, 8)
+            # contact dynamic stiffness of the vehicle on its Hertz springs, per unit rail-side displacement
+            t = k_hertz[:, None] * (np.eye(8) - compliance[:, :8] * k_hertz)
+        # contact forces p = T e with the rail-side input e = r - R p
+        e = np.linalg.solve(np.eye(8) + r_contact @ t, r_unit[..., None])
+        force = (t @ e)[..., 0]                                       # contact forces p (8)
+        v_rows = -(compliance @ (k_hertz[:, None] * e))[..., 0]       # `_Vehicle.observe` rows
+        rail_obs = -(rec @ force[:, 0::2, None])[..., 0]              # rail 0 observation displacements
+        rail_obs_left = -(rec @ force[:, 1::2, None])[..., 0]         # rail 1
         if not iterate:
             break
-        new = {"primary": _amplitude(v @ prim_rows.T, s_r, freq),
+        new = {"primary": _amplitude(v_rows[:, 8:16], s_r, freq),
                "pads": float(np.max(_amplitude(rail_obs[:, -n_pads:], s_r, freq)))}
         change = max(np.max(np.abs(new["primary"] / amplitudes["primary"] - 1)), abs(new["pads"] / amplitudes["pads"] - 1))
         amplitudes = new
@@ -421,17 +503,17 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
     else:
         raise SolverError("frequency solver: friction linearisation did not converge in 30 iterations")
 
-    acc = s2
+    acc = s2[:, None]
     frf = {
-        "bogie_acc": acc * (v @ model.outputs["bogie"][:, v_index].toarray().T),
-        "car_body_acc": acc * (v @ model.outputs["car_body"][:, v_index].toarray().T),
-        "wheelset_acc": acc * (v @ model.outputs["wheelset"][:, v_index].toarray().T),
+        "bogie_acc": acc * v_rows[:, 17:19],
+        "car_body_acc": acc * v_rows[:, 16:17],
+        "wheelset_acc": acc * v_rows[:, 19:27],
         "rail_acc": acc * np.stack([rail_obs[:, :4], rail_obs_left[:, :4]], axis=2).reshape(-1, 8),
         "wheel_rail_force": force,
         "pad_force": k_pad[:, None] * -np.concatenate([rail_obs[:, -n_pads:], rail_obs_left[:, -n_pads:]], axis=1),
-        "primary_force": k_prim * (v @ prim_rows.T),
+        "primary_force": k_prim * v_rows[:, 8:16],
     }
-    for k, name in enumerate(names):
+    for k, name in enumerate(parts.rail_names):
         frf[f"{name}_acc"] = acc * rail_obs[:, 4 + k: 5 + k]
     if not np.all(np.isfinite(np.concatenate([f.ravel() for f in frf.values()]))):
         raise SolverError("frequency solver: non-finite response (singular system?)")

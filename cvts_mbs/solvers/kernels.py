@@ -296,7 +296,8 @@ def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain
     ``berg_state``); gravity (n_side), load_rows (n_side, n_s + n_p + 8) = -rows^T, the vehicle's
     coupling stiffness (9, 9) on the first 9 coordinates; irregularity and rail_top (8) at the contacts,
     m; the rest as `solve_contacts`. Fills ``out`` (n_side) and ``deflections`` (n_s + n_p + 8: secondary,
-    primary, contact approach from the wheels and input); returns the iterations (-1: not converged)."""
+    primary, contact approach from the wheels and input); returns the iterations (-1: not converged, -2: a
+    non-finite input or state)."""
     n_s = secondary_k.size
     n_p = primary_gain.size
     side = rows @ q
@@ -315,6 +316,8 @@ def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain
     approach0 = np.empty(8)
     for k in range(8):
         approach0[k] = side[n_s + n_p + k] + irregularity[k] + rail_top[k]
+    if not (np.all(np.isfinite(approach0)) and np.all(np.isfinite(element[:n_s + n_p]))):
+        return -2
     iterations, _ = solve_contacts(kind, approach0, deflection0, compliance, first, second, third, friction, berg_state,
                                    contact_force, friction_force, tolerance_N)
     for k in range(8):

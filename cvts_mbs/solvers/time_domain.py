@@ -48,6 +48,8 @@ CONTACT_LAWS = ("nonlinear", "linear")
 #: Integrators of `simulate` (`cvts_mbs.exudyn_adapter.INTEGRATORS`) and the samples of the irregularity
 #: per step that their force evaluations need: the steps; RK4 also its half-step stages.
 INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "rk4": 2}
+#: Default time step of `simulate` and ``cvts-mbs simulate``, s.
+DEFAULT_STEP_S = 1e-5
 #: Time-domain engines of `simulate`, the first the default: the co-simulation of the Exudyn vehicle with
 #: the track substructure (`cvts_mbs.solvers.cosim`), and every coordinate in Exudyn (`CoupledForces`).
 ENGINES = ("cosim", "exudyn-monolithic")
@@ -531,6 +533,13 @@ def _modal_specs(model, q0):
                           q0[model.blocks[name]]) for name in names]
 
 
+def default_engine(integrator):
+    """The engine of an integrator when none is named: the co-simulation for generalized-alpha, the
+    monolithic engine for RK4 (its stages inside the step need every coordinate in Exudyn)."""
+    return ENGINES[0] if checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP) == "generalized-alpha" \
+        else "exudyn-monolithic"
+
+
 def check_step(model, step_s):
     """The step must resolve the highest retained mode of the scenario (rail and wheelset f_max) with
     `STEPS_PER_PERIOD` steps per period; raises InputError naming ``step_s`` otherwise."""
@@ -545,9 +554,9 @@ def check_step(model, step_s):
                          f"({f_max:g} Hz) with {STEPS_PER_PERIOD} steps per period, got {step_s:g}")
 
 
-def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=True, memory="fast",
+def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(), friction=True, memory="fast",
              record_every=1, progress=True, spectral_radius=0.9, fade_in_s=FADE_IN_S, contact="nonlinear",
-             newton_tolerances=NEWTON_TOLERANCES, scheme="gl", integrator="generalized-alpha", engine="cosim",
+             newton_tolerances=NEWTON_TOLERANCES, scheme="gl", integrator="generalized-alpha", engine=None,
              metadata=None):
     """Integrate the coupled model from its static equilibrium over ``duration_s``.
 
@@ -571,7 +580,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
         `ZenerStepper.force`, and the irregularity sampled at h / 2); `INPUT_SAMPLES_PER_STEP`
     engine : "cosim" (Exudyn integrates the vehicle, the track substructure steps the rails in lockstep,
         `cvts_mbs.solvers.cosim`; generalized-alpha only) or "exudyn-monolithic" (every coordinate in
-        Exudyn, `CoupledForces`: the reference)
+        Exudyn, `CoupledForces`: the reference); None: `default_engine` of the integrator
     metadata : extra entries for the result's metadata (scenario file, seed, ...)
 
     Returns
@@ -589,7 +598,7 @@ def simulate(model, duration_s, step_s=1e-5, profile=None, defects=(), friction=
     step = float(checks.positive("step_s", step_s))
     every = int(checks.positive("record_every", record_every))
     checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP)
-    checks.choice("engine", engine, ENGINES)
+    engine = default_engine(integrator) if engine is None else checks.choice("engine", engine, ENGINES)
     if engine == "cosim" and integrator != "generalized-alpha":
         raise InputError(f"integrator: {integrator} needs engine exudyn-monolithic (the co-simulation steps "
                          f"the track with generalized-alpha)")
