@@ -210,9 +210,19 @@ def test_wheel_flat_impact_on_the_cosim_engine(beam_point):
     np.testing.assert_allclose(force, monolithic.force["wheel_rail"], rtol=0, atol=0.1)
 
 
-def test_rk4_needs_the_monolithic_engine(beam_point):
-    with pytest.raises(Exception, match="integrator: rk4 needs engine exudyn-monolithic"):
-        simulate(beam_point, 2 * STEP, STEP, integrator="rk4", engine="cosim", progress=False)
+@pytest.mark.slow
+def test_rk4_cosim_equals_the_monolithic_rk4(beam_point):
+    """RK4 with BDF2: the track's stages in lockstep with Exudyn's RK44 give the monolithic RK4 run (every
+    coordinate in Exudyn's stages) to 0.1 N under the German spectrum with friction."""
+    profile = random_profile(beam_point, 0.02, seed=2)
+    cosim, monolithic = (simulate(beam_point, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01,
+                                  integrator="rk4", scheme="bdf2", engine=engine)
+                         for engine in ("cosim", "exudyn-monolithic"))
+    assert cosim.status == monolithic.status == "completed"
+    assert np.ptp(monolithic.force["wheel_rail"]) > 1e3
+    np.testing.assert_allclose(cosim.force["wheel_rail"], monolithic.force["wheel_rail"], rtol=0, atol=0.1)
+    np.testing.assert_allclose(cosim.acceleration["rail_contact"], monolithic.acceleration["rail_contact"],
+                               rtol=0, atol=1e-6 * np.max(np.abs(monolithic.acceleration["rail_contact"])))
 
 
 def test_compiled_kernels_are_cached_for_a_fresh_process(tmp_path):

@@ -9,7 +9,7 @@ import numpy as np
 from .. import checks
 from ..errors import InputError, SolverError
 from ..elements.grunwald import SCHEMES
-from .time_domain import DEFAULT_STEP_S, ENGINES, INPUT_SAMPLES_PER_STEP, NEWTON_TOLERANCES, default_engine
+from .time_domain import DEFAULT_STEP_S, ENGINES, INPUT_SAMPLES_PER_STEP, NEWTON_TOLERANCES
 
 
 def register(subparsers):
@@ -115,7 +115,7 @@ def register_simulate(subparsers):
     parser.add_argument("--engine", choices=ENGINES,
                         help="time-domain engine: the co-simulation of the Exudyn vehicle with the compiled track "
                              "substructure, or every coordinate in Exudyn (the reference) (default: scenario, else "
-                             "cosim; exudyn-monolithic with --integrator rk4)")
+                             "cosim)")
     parser.add_argument("--cache-dir", help="modal basis cache directory")
     parser.add_argument("--out", required=True, help="HDF5 results file")
     parser.add_argument("--json", dest="json_path", required=True, help="JSON summary")
@@ -129,8 +129,8 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
     """Run options: the given values, else the scenario's ``[simulation]`` table, else the defaults.
 
     Returns a dict with ``duration_s``, ``step_s``, ``seed``, ``record_every``, ``irregularity``
-    (bool), ``newton_tolerances`` (relative, absolute N), ``integrator``, ``fd_scheme`` and ``engine``
-    (default: `default_engine` of the integrator), validated; raises InputError naming the field.
+    (bool), ``newton_tolerances`` (relative, absolute N), ``integrator``, ``fd_scheme`` and ``engine``,
+    validated; raises InputError naming the field.
     """
     source = f"{Path(scenario.source_file).name}: simulation."
     table = dict(scenario.simulation)
@@ -165,11 +165,7 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
     options["newton_tolerances"] = tuple(float(x) for x in checks.positive(name, value))
     for key, given, choices in (("integrator", integrator, INTEGRATOR_CHOICES), ("fd_scheme", fd_scheme, FD_SCHEME_CHOICES)):
         options[key] = checks.choice(*pick(key, given, choices[0]), choices)
-    name, value = pick("engine", engine, None)
-    options["engine"] = default_engine(options["integrator"]) if value is None else checks.choice(name, value, ENGINES)
-    if options["engine"] == "cosim" and options["integrator"] != "generalized-alpha":
-        raise InputError(f"{name}: cosim steps the track with generalized-alpha; integrator {options['integrator']} "
-                         f"needs exudyn-monolithic")
+    options["engine"] = checks.choice(*pick("engine", engine, ENGINES[0]), ENGINES)
     return options
 
 

@@ -17,10 +17,11 @@ is solved exactly in each step instead of iteratively.
 
 import numpy as np
 
+from .. import checks
 from ..elements.contact import LinearisedContact
 from ..errors import SolverError
 from .kernels import berg_commit, vehicle_forces
-from .time_domain import VehicleSide, contact_law, pad_friction_stepper, step_fraction
+from .time_domain import INPUT_SAMPLES_PER_STEP, VehicleSide, contact_law, pad_friction_stepper, step_fraction
 from .track import TrackSubstructure
 
 #: Convergence of the per-callback contact and pad-friction solve, N (largest force residual).
@@ -50,10 +51,12 @@ class CosimForces:
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
-                 scheme="gl", spectral_radius=0.9):
+                 scheme="gl", spectral_radius=0.9, integrator="generalized-alpha"):
         q0 = np.asarray(static_q, dtype=float)
         self.model = model
-        self.vehicle_side = side = VehicleSide(model, q0, step_s, contact_input, friction, memory, scheme)
+        self.explicit = checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP) == "rk4"
+        self.vehicle_side = side = VehicleSide(model, q0, step_s, contact_input, friction, memory, scheme,
+                                               step_s / INPUT_SAMPLES_PER_STEP[integrator])
         self.step_s = side.step_s
         self.committed_steps = 0
         law = contact_law(model, q0, contact)
@@ -90,6 +93,9 @@ class CosimForces:
         self._free = track.predict()
         self._last = None
         self.solve_iterations = 0
+        self._stage = 0               # RK4: the next stage Exudyn evaluates (0-3, then 4: the step's result)
+        self._reuse = None            # RK4: (q, v, forces) of the last step's result, its next stage 0
+        self._no_compliance = np.zeros_like(track.compliance)
 
     def _loads(self, contact_force, friction_force):
         """Track loads g (2, n_R): [-p of the rail's contacts (wheelsets 1-4); pad friction]."""
@@ -100,15 +106,16 @@ class CosimForces:
         self._primary_base = self._primary_zener.force(np.zeros(self._primary_gain.size))
 
     def __call__(self, q, v, t):
-        """Generalized forces (n_side,) on the vehicle's coordinates at the trial state (q, v) at t (s):
-        at the step's end with the contacts and pad friction solved through the track's compliance; at the
-        committed state (t = 0, the initial accelerations) with the committed track."""
+        """Generalized forces (n_side,) on the vehicle's coordinates at the trial state (q, v) at t (s).
+
+        Generalized-alpha: at the step's end with the contacts and pad friction solved through the track's
+        compliance; at the committed state (t = 0, the initial accelerations) with the committed track.
+        RK4: at each stage with the track's stage state (explicit)."""
         fraction = step_fraction(t, self.step_s, self.committed_steps)
+        if self.explicit:
+            return self._stage_forces(q, v, t, fraction)
         if fraction != 1.0 and t > 0.5 * self.step_s:
-            raise SolverError("co-simulation: the integrator evaluated forces inside a step (explicit stages "
-                              "need the monolithic engine)")
-        side = self.vehicle_side
-        kind, first, second, third = self._contact
+            raise SolverError("co-simulation: generalized-alpha evaluated forces inside a step")
         if fraction == 1.0:
             base, top, deflection0 = self._primary_base, self._free[:, :4].T.ravel(), -self._free[:, 4:].ravel()
             compliance, friction = self.track.compliance, self.pad_friction.active
@@ -116,8 +123,36 @@ class CosimForces:
         else:
             base = self._primary_zener.force(np.zeros(self._primary_gain.size), fraction)
             top, deflection0 = self._committed["top"], self._committed["pad_mean"]
-            compliance, friction = np.zeros_like(self.track.compliance), False
+            compliance, friction = self._no_compliance, False
             contact_force, friction_force = self.contact_force.copy(), self._committed["friction"].copy()
+        return self._vehicle_forces(q, v, t, base, top, deflection0, compliance, friction, contact_force,
+                                    friction_force)
+
+    def _stage_forces(self, q, v, t, fraction):
+        """RK4 stage (`TrackSubstructure.stage_state`): the track's stage state, the contact forces and pad
+        friction at it (explicit), the vehicle's forces and the track's stage accelerations."""
+        stage = self._stage
+        if stage > 4 or abs(fraction - (TrackSubstructure.RK4_STEP + (1.0,))[stage]) > 1e-6:
+            raise SolverError(f"co-simulation: unexpected RK4 stage at t = {t:.6g} s")
+        self._stage += 1
+        track = self.track
+        if stage == 0 and self._reuse is not None and np.array_equal(self._reuse[0], q) and \
+                np.array_equal(self._reuse[1], v):
+            track._stages[0] = (track.v, track.a)     # the last step's result: the same state and forces
+            return self._reuse[2]
+        q_track, v_track = track.stage_state(stage)
+        y = track.rows_at(q_track)
+        base = self._primary_zener.force(np.zeros(self._primary_gain.size), fraction)
+        out = self._vehicle_forces(q, v, t, base, y[:, :4].T.ravel(), -y[:, 4:].ravel(), self._no_compliance,
+                                   self.pad_friction.active, self.contact_force, self.friction_force)
+        track.stage_rates(stage, q_track, v_track, self._loads(self.contact_force, self.friction_force), fraction)
+        self._last = self._last + (y,)
+        return out
+
+    def _vehicle_forces(self, q, v, t, base, top, deflection0, compliance, friction, contact_force, friction_force):
+        """The compiled vehicle-side evaluation (`vehicle_forces`); keeps the trial in ``_last``."""
+        side = self.vehicle_side
+        kind, first, second, third = self._contact
         iterations = vehicle_forces(
             np.ascontiguousarray(q), np.ascontiguousarray(v), side.rows, side.secondary_rate_rows,
             side.secondary.stiffness, side.secondary.damping, self._primary_gain, base, self.primary_friction.active,
@@ -167,27 +202,40 @@ class CosimForces:
 
     def accept(self, q, v, a, t):
         """Accept the step ending at t with the vehicle state (q, v, a): finish the track step, commit every
-        history and predict the next step. Returns the arguments of `_Recorder.record`: a function of the
-        state blocks (`state_blocks`), t and the element forces."""
+        history and (generalized-alpha) predict the next step. Returns the arguments of `_Recorder.record`:
+        a function of the state blocks (`state_blocks`), t and the element forces."""
         last = self._last
-        if last is None or last[0] != t or not np.array_equal(last[1], q):
-            self(q, v, t)
-            last = self._last
-        _, _, deflections, contact_force, friction_force = last
-        y = self.track.accept(self._loads(contact_force, friction_force))
+        if self.explicit:
+            if self._stage != 5 or last is None or last[0] != t or not np.array_equal(last[1], q):
+                raise SolverError(f"co-simulation: the RK4 step ending at t = {t:.6g} s was not evaluated at its "
+                                  f"result")
+            _, _, deflections, contact_force, friction_force, y = last
+            self.track.accept_stages()
+            approach = deflections[-8:]
+        else:
+            if last is None or last[0] != t or not np.array_equal(last[1], q):
+                self(q, v, t)
+                last = self._last
+            _, _, deflections, contact_force, friction_force = last
+            y = self.track.accept(self._loads(contact_force, friction_force))
+            approach = deflections[-8:] + y[:, :4].T.ravel() - self._free[:, :4].T.ravel()
         pad_mean = -y[:, 4:].ravel()
         side = self.vehicle_side
         n_s, n_p = side.n_secondary, side.n_primary
         forces = {"secondary": side.secondary.stiffness * deflections[:n_s]
                   + side.secondary.damping * (side.secondary_rate_rows @ v),
                   "primary": self._primary_zener.commit(deflections[n_s:n_s + n_p])
-                  + self.primary_friction.commit(deflections[n_s:n_s + n_p])}
-        pads = self.pad_output.commit(pad_mean) + self.pad_friction.commit(pad_mean)
+                  + self.primary_friction.commit(deflections[n_s:n_s + n_p]),
+                  "wheel_rail": contact_force,
+                  "pads": self.pad_output.commit(pad_mean) + self.pad_friction.commit(pad_mean),
+                  "contact_lost": approach <= 0}
         self._update_committed_laws()
-        approach = deflections[n_s + n_p:] + y[:, :4].T.ravel() - self._free[:, :4].T.ravel()
         self._committed = {"top": y[:, :4].T.ravel(), "pad_mean": pad_mean, "friction": friction_force}
         self.committed_steps += 1
-        self._free = self.track.predict()
+        if self.explicit:
+            self._stage = 0
+            self._reuse = (np.array(q), np.array(v), self._out.copy())
+        else:
+            self._free = self.track.predict()
         self._last = None
-        forces.update({"wheel_rail": contact_force, "pads": pads, "contact_lost": approach <= 0})
         return (lambda: self._state(q, v, a)), t, forces

@@ -112,8 +112,8 @@ class RailReceptance:
             u, s, vt = np.linalg.svd(elements[:, modes], full_matrices=False)
             keep = s > floor
             bases.append(u[:, keep])
-            self._parts.append((omega_r[modes] ** 2, 2 * damping_ratio * omega_r[modes],
-                                np.ascontiguousarray(coupling[np.ix_(modes, modes)]),
+            diagonal = np.stack([omega_r[modes] ** 2, 2 * damping_ratio * omega_r[modes], np.ones(modes.size)])
+            self._parts.append((diagonal, coupling[np.ix_(modes, modes)][None].copy(),
                                 np.vstack([load_shapes[:, modes], s[keep, None] * vt[keep]]).T.copy()))
         self._basis = np.hstack(bases)                                    # [Q_1 .. Q_B], (n_d, sum r_b)
         self._ranks = np.cumsum([0] + [q.shape[1] for q in bases])       # columns of Q_b in it
@@ -128,12 +128,12 @@ class RailReceptance:
         `integrator_symbols` for those of a time integrator).
         """
         s1, s2 = (1j * omega, -omega**2) if symbols is None else symbols
-        s1, s2, pad_stiffness = (np.ascontiguousarray(np.broadcast_to(x, omega.shape), dtype=complex)
-                                 for x in (s1, s2, pad_stiffness))
+        s1, s2 = (np.ascontiguousarray(np.broadcast_to(x, omega.shape), dtype=complex) for x in (s1, s2))
+        pad_stiffness = np.asarray(pad_stiffness, dtype=complex).reshape(-1, 1)
         z = None if element_stiffness is None else np.asarray(element_stiffness, dtype=complex)
         n_r = self._observe.shape[1]
         out = np.empty((omega.size, self._observe.shape[0], self.n_loads), dtype=complex)
-        chunk = max(1, BATCH_ENTRIES // (n_r * max(part[3].shape[1] for part in self._parts)))
+        chunk = max(1, BATCH_ENTRIES // (n_r * max(part[2].shape[1] for part in self._parts)))
         for start in range(0, omega.size, chunk):
             part = slice(start, start + chunk)
             out[part] = self._solve_chunk(s1[part], s2[part], pad_stiffness[part], None if z is None else z[part])
@@ -143,9 +143,9 @@ class RailReceptance:
         """Receptances (n_f, n_o, n_c) of one batch of frequencies; modal arrays are (modes, n_f, columns)."""
         n_c = self.n_loads
         solved = []                                                  # A0^-1 [L_b; R_b]^T, (m_b, n_f, n_c + r_b)
-        for stiffness, damping, coupling, loads in self._parts:
-            x = np.empty((stiffness.size, s1.size, loads.shape[1]), dtype=complex)
-            _solve_block(coupling, stiffness, damping, loads, s1, s2, pad_stiffness, x)
+        for diagonal, coupling, loads in self._parts:
+            x = np.empty((loads.shape[0], s1.size, loads.shape[1]), dtype=complex)
+            _solve_block(diagonal, coupling, s1, s2, pad_stiffness, loads, x)
             solved.append(x)
         modal = np.concatenate([x[..., :n_c] for x in solved])          # A0^-1 L^T
         if z is not None and z.shape[1]:
@@ -180,14 +180,16 @@ SOLVE_TILE = 32
 
 
 @njit(cache=True, fastmath=True)
-def _solve_block(coupling, stiffness, damping, loads, s1, s2, pad_stiffness, out):
-    """out (m, n_f, c) = A(omega)^-1 loads for ``A = diag(stiffness + s2 + s1 damping) + k_pad coupling``
-    at each frequency: Gaussian elimination with partial pivoting (as LAPACK getrf, pivot by
-    |re| + |im|), frequencies innermost in tiles of `SOLVE_TILE`, real and imaginary parts apart.
+def _solve_block(diagonal, couplings, s1, s2, weights, loads, out):
+    """out (m, n_f, c) = A^-1 loads at each frequency for ``A = diag(diagonal[0] + s1 diagonal[1] +
+    s2 diagonal[2]) + sum_g weights[:, g] couplings[g]``: Gaussian elimination with partial pivoting
+    (as LAPACK getrf, pivot by |re| + |im|), frequencies innermost in tiles of `SOLVE_TILE`, real and
+    imaginary parts apart.
 
-    coupling (m, m), stiffness (m,) 1/s^2, damping (m,) 1/s, loads (m, c) real; s1, s2 (n_f,) the
-    velocity and acceleration symbols; pad_stiffness (n_f,) k_pad, N/m (all complex)."""
-    m, c, n_f = stiffness.size, loads.shape[1], s1.size
+    diagonal (3, m) stiffness (1/s^2 or N/m), damping (1/s or N s/m), mass (1 or kg); couplings
+    (n_g, m, m); loads (m, c) real; s1, s2 (n_f,) the velocity and acceleration symbols; weights
+    (n_f, n_g) N/m (complex)."""
+    m, c, n_f = loads.shape[0], loads.shape[1], s1.size
     n = m + c
     re = np.empty((m, n, SOLVE_TILE))
     im = np.empty((m, n, SOLVE_TILE))
@@ -196,10 +198,14 @@ def _solve_block(coupling, stiffness, damping, loads, s1, s2, pad_stiffness, out
         for i in range(m):                                           # [A | loads]
             for j in range(m):
                 for t in range(tile):
-                    re[i, j, t] = pad_stiffness[start + t].real * coupling[i, j]
-                    im[i, j, t] = pad_stiffness[start + t].imag * coupling[i, j]
+                    re[i, j, t] = 0.0
+                    im[i, j, t] = 0.0
+                for g in range(couplings.shape[0]):
+                    for t in range(tile):
+                        re[i, j, t] += weights[start + t, g].real * couplings[g, i, j]
+                        im[i, j, t] += weights[start + t, g].imag * couplings[g, i, j]
             for t in range(tile):
-                d = stiffness[i] + s2[start + t] + s1[start + t] * damping[i]
+                d = diagonal[0, i] + s1[start + t] * diagonal[1, i] + s2[start + t] * diagonal[2, i]
                 re[i, i, t] += d.real
                 im[i, i, t] += d.imag
             for j in range(c):
@@ -286,63 +292,101 @@ def integrator_symbols(freq_hz, step_s, spectral_radius):
 
 #: Vehicle outputs (`CoupledModel.outputs`) observed by the frequency solver, in `_Vehicle.observe` order.
 VEHICLE_OUTPUTS = ("car_body", "bogie", "wheelset")
+#: The vehicle's spring groups, in `_Vehicle.rows` order (4 secondary, 8 primary, 8 contacts).
+SPRINGS = ("secondary", "primary", "contacts")
 
 
 class _Vehicle:
-    """The vehicle (car body, bogies, wheelsets) on rigid rails: ``A_g(omega) = s2 M + K + s1 C +
-    sum_g rows_g^T diag(k_g) rows_g`` over the secondary, primary and linearised Hertz springs (fixed
-    rail side). The wheelsets are coupled only through the bogies (checked), so A_g is solved by
-    eliminating each wheelset's block first, then the car body and bogies; grounded on the Hertz
-    springs, every block is regular down to omega = 0.
+    """The vehicle (car body, bogies, wheelsets) on rigid rails: ``A_g(omega) = K + s1 C + s2 M +
+    sum_e k_e(omega) r_e r_e^T`` over its springs e (secondary, primary, linearised Hertz contacts with
+    the rail side fixed), so regular down to omega = 0.
+
+    A wheelset's coordinates (modal: K, C, M diagonal) meet only its own springs, and the rest (car
+    body, bogies: the border) only through the primary springs (both checked). Each wheelset's block
+    is solved (`_solve_block`) for the wheelset-side rows of those springs and for its contacts; the
+    border then solves its Schur complement (block elimination, exact).
     """
 
     def __init__(self, model):
         index = np.arange(model.blocks["wheelset_3"].stop)
         dense = lambda rows: rows[:, index].toarray()                                   # noqa: E731
-        self.mass = model.mass[index]
-        self.stiffness, self.damping = dense(model.stiffness[index]), dense(model.damping[index])
-        groups = model.groups
-        self.secondary, self.primary, self.contacts = (dense(groups[name].rows) for name in ("secondary", "primary", "contacts"))
+        groups, self.n_q = model.groups, index.size
+        self.rows = np.vstack([dense(groups[name].rows) for name in SPRINGS])         # (n_e, n_q)
+        stiffness, damping = dense(model.stiffness[index]), dense(model.damping[index])
+        contacts = dense(groups["contacts"].rows)
+        self.loads = contacts.T                                     # unit forces at the 8 contacts
         #: observed rows: contact displacements (8), primary deflections (8), car body (1), bogies (2), wheelsets (8)
-        self.observe = np.vstack([self.contacts, self.primary] + [dense(model.outputs[name]) for name in VEHICLE_OUTPUTS])
-        self.wheelsets = [np.arange(index.size)[model.blocks[f"wheelset_{j}"]] for j in range(4)]
-        self.border = np.setdiff1d(index, np.concatenate(self.wheelsets))
-        touched = np.abs(self.stiffness) + np.abs(self.damping) + sum(np.abs(r).T @ np.abs(r) for r in
-                                                                       (self.secondary, self.primary, self.contacts))
-        for j, w in enumerate(self.wheelsets):
-            if np.any(touched[np.ix_(w, np.concatenate(self.wheelsets[:j] + self.wheelsets[j + 1:]))]):
-                raise SolverError("frequency solver: wheelsets coupled other than through the bogies")
+        self.observe = np.vstack([contacts, dense(groups["primary"].rows)]
+                                 + [dense(model.outputs[name]) for name in VEHICLE_OUTPUTS])
+        blocks = [index[model.blocks[f"wheelset_{j}"]] for j in range(4)]
+        self.border = np.setdiff1d(index, np.concatenate(blocks))
+        border = np.ix_(self.border, self.border)
+        self.border_matrices = np.stack([stiffness[border], damping[border], np.diag(model.mass[self.border])])
+        self.wheelsets = []
+        for w in blocks:
+            springs = np.flatnonzero(self.rows[:, w].any(axis=1))
+            others = np.setdiff1d(index, np.concatenate([w, self.border]))
+            block = np.ix_(w, w)
+            if (np.any(self.rows[np.ix_(springs, others)]) or np.any(stiffness[w][:, others]) or np.any(damping[w][:, others])
+                    or np.any(stiffness[w][:, self.border]) or np.any(damping[w][:, self.border])
+                    or np.count_nonzero(stiffness[block] - np.diag(np.diag(stiffness[block])))
+                    or np.count_nonzero(damping[block] - np.diag(np.diag(damping[block])))):
+                raise SolverError("frequency solver: a wheelset block is not modal or meets more than its springs")
+            bridges = springs[self.rows[np.ix_(springs, self.border)].any(axis=1)]
+            loaded = np.flatnonzero(self.loads[w].any(axis=0))
+            shapes = self.rows[springs][:, w]
+            self.wheelsets.append(_WheelsetBlock(
+                w, springs, bridges, loaded,
+                np.stack([np.diag(stiffness[block]), np.diag(damping[block]), model.mass[w]]),
+                shapes[:, :, None] * shapes[:, None, :],
+                np.hstack([self.rows[bridges][:, w].T, self.loads[w][:, loaded]])))
 
-    def compliance(self, s1, s2, k_sec, k_prim, k_hertz):
+    def compliance(self, s1, s2, k_springs):
         """(n_f, 27, 8), m/N: the `observe` rows of ``A_g^-1 rows_c^T`` (response to a unit force at
-        each contact). s1, s2 (n_f,) velocity and acceleration symbols; k_sec (n_f, 4), k_prim
-        (n_f, 8), k_hertz (8,) spring stiffnesses, N/m."""
-        springs = [(self.secondary, k_sec), (self.primary, k_prim),
-                   (self.contacts, np.broadcast_to(k_hertz, (s1.size, k_hertz.size)))]
+        each contact). s1, s2 (n_f,) velocity and acceleration symbols; k_springs (n_f, n_e) the
+        springs' stiffnesses in `SPRINGS` order, N/m."""
+        n_f, border = s1.size, self.border
+        stiffness, damping, mass = self.border_matrices
+        rows_b = self.rows[:, border]
+        schur = (stiffness + s1[:, None, None] * damping + s2[:, None, None] * mass
+                 + (rows_b.T * k_springs[:, None, :]) @ rows_b)
+        right = np.broadcast_to(self.loads[border], schur.shape[:1] + self.loads[border].shape).astype(complex)
+        x = np.zeros((self.n_q, n_f, self.loads.shape[1]), dtype=complex)      # A_g^-1 loads, (n_q, n_f, 8)
+        solved = []
+        for ws in self.wheelsets:
+            y = np.empty((ws.index.size, n_f, ws.loads.shape[1]), dtype=complex)
+            _solve_block(ws.diagonal, ws.couplings, s1, s2, np.ascontiguousarray(k_springs[:, ws.springs]), ws.loads, y)
+            n_br, k = ws.bridges.size, k_springs[:, ws.bridges]
+            # A_wb = W^T diag(k) B, W and B the wheelset and border parts of the bridging rows
+            wy = (k[:, :, None] * _real_left_product(self.rows[ws.bridges][:, ws.index], y).transpose(1, 0, 2))
+            bridge = self.rows[ws.bridges][:, border]                                  # B, (n_br, n_b)
+            schur -= bridge.T @ (wy[..., :n_br] * k[:, None, :]) @ bridge
+            right[:, :, ws.loaded] -= bridge.T @ wy[..., n_br:]
+            x[np.ix_(ws.index, np.arange(n_f), ws.loaded)] = y[..., n_br:]
+            solved.append(y)
+        x_b = np.linalg.solve(schur, right)                                            # (n_f, n_b, 8)
+        x[border] = x_b.transpose(1, 0, 2)
+        for ws, y in zip(self.wheelsets, solved):
+            pull = k_springs[:, ws.bridges, None] * (self.rows[ws.bridges][:, border] @ x_b)   # diag(k) B x_b
+            for e in range(ws.bridges.size):
+                x[ws.index] -= y[:, :, e, None] * pull[None, :, e]
+        return _real_left_product(self.observe, x).transpose(1, 0, 2)
 
-        def block(a, b):
-            ab = np.ix_(a, b)
-            out = (s2[:, None, None] * np.diag(self.mass)[ab] + self.stiffness[ab]
-                   + s1[:, None, None] * self.damping[ab])
-            return out + sum(np.einsum("ea,fe,eb->fab", rows[:, a], k, rows[:, b]) for rows, k in springs)
 
-        border, n_b = self.border, self.border.size
-        loads = self.contacts.T
-        schur = block(border, border)
-        right = np.broadcast_to(loads[border], schur.shape[:1] + loads[border].shape).astype(complex)
-        eliminated = []
-        for w in self.wheelsets:
-            z = np.linalg.solve(block(w, w), np.concatenate(
-                [block(w, border), np.broadcast_to(loads[w], (s1.size,) + loads[w].shape)], axis=2))
-            coupling = block(border, w)
-            schur -= coupling @ z[..., :n_b]
-            right -= coupling @ z[..., n_b:]
-            eliminated.append(z)
-        x = np.empty((s1.size, loads.shape[0], loads.shape[1]), dtype=complex)
-        x[:, border] = np.linalg.solve(schur, right)
-        for w, z in zip(self.wheelsets, eliminated):
-            x[:, w] = z[..., n_b:] - z[..., :n_b] @ x[:, border]
-        return self.observe @ x
+@dataclasses.dataclass
+class _WheelsetBlock:
+    """One wheelset's coordinates ``index`` in `_Vehicle`: the springs meeting them (rows of
+    `_Vehicle.rows`), those also meeting the border (``bridges``), the contacts ``loaded`` there; the
+    block's ``diagonal`` (3, m) and spring ``couplings`` (n_s, m, m) for `_solve_block`, and its
+    right-hand sides ``loads`` (m, n_bridges + n_loaded): bridging rows, then contact loads."""
+
+    index: np.ndarray
+    springs: np.ndarray
+    bridges: np.ndarray
+    loaded: np.ndarray
+    diagonal: np.ndarray
+    couplings: np.ndarray
+    loads: np.ndarray
 
 
 @dataclasses.dataclass
@@ -483,7 +527,8 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
                 r_contact[:, side::2, side::2] = rec[:, :4]
         if k_prim is None or not np.array_equal(new_prim, k_prim):
             k_prim = new_prim
-            compliance = parts.vehicle.compliance(s1, s2, k_sec, k_prim, k_hertz)   # (n_f, 27, 8)
+            compliance = parts.vehicle.compliance(
+                s1, s2, np.hstack([k_sec, k_prim, np.broadcast_to(k_hertz, k_prim.shape)]))   # (n_f, 27, 8)
             # contact dynamic stiffness of the vehicle on its Hertz springs, per unit rail-side displacement
             t = k_hertz[:, None] * (np.eye(8) - compliance[:, :8] * k_hertz)
         # contact forces p = T e with the rail-side input e = r - R p

@@ -197,6 +197,26 @@ def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets
 
 
 @njit(cache=True, fastmath=True)
+def track_rates(q, v, load, modal_c, omega2, damper_shapes, damper_c, rows, loads, a):
+    """Accelerations (2, n) of the rails at (q, v) for an explicit stage: a = load - 2 zeta Omega v
+    - Omega^2 q - D^T c D v + g R, with ``load`` (2, n) gravity and the pads' FD force, the dampers
+    (n_d, n) with c (n_d), the rows R (n_R, n) and their loads g (2, n_R)."""
+    n_rails, n = q.shape
+    for k in range(n_rails):
+        for i in range(n):
+            a[k, i] = load[k, i] - modal_c[i] * v[k, i] - omega2[i] * q[k, i]
+    n_d = damper_c.size
+    if n_d:
+        rates = np.empty((n_rails, n_d))
+        rows_product(damper_shapes, v, rates)
+        for k in range(n_rails):
+            for i in range(n_d):
+                rates[k, i] *= damper_c[i]
+        rows_load(damper_shapes, rates, a, -1.0)
+    rows_load(rows, loads, a, 1.0)
+
+
+@njit(cache=True, fastmath=True)
 def track_accept(constants, loads, load_response_t, aux_base, q_pred, v_pred, a_free, q, v, a, aux):
     """Finish the step under the loads g (n_rails, n_R): a = a_free + S g (S^T (n_R, n) given), and the
     new q, v, aux (in place)."""

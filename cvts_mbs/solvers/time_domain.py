@@ -533,13 +533,6 @@ def _modal_specs(model, q0):
                           q0[model.blocks[name]]) for name in names]
 
 
-def default_engine(integrator):
-    """The engine of an integrator when none is named: the co-simulation for generalized-alpha, the
-    monolithic engine for RK4 (its stages inside the step need every coordinate in Exudyn)."""
-    return ENGINES[0] if checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP) == "generalized-alpha" \
-        else "exudyn-monolithic"
-
-
 def check_step(model, step_s):
     """The step must resolve the highest retained mode of the scenario (rail and wheelset f_max) with
     `STEPS_PER_PERIOD` steps per period; raises InputError naming ``step_s`` otherwise."""
@@ -579,8 +572,8 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
         Runge-Kutta, fourth order; its half-step stages see the FD laws at off-grid times,
         `ZenerStepper.force`, and the irregularity sampled at h / 2); `INPUT_SAMPLES_PER_STEP`
     engine : "cosim" (Exudyn integrates the vehicle, the track substructure steps the rails in lockstep,
-        `cvts_mbs.solvers.cosim`; generalized-alpha only) or "exudyn-monolithic" (every coordinate in
-        Exudyn, `CoupledForces`: the reference); None: `default_engine` of the integrator
+        `cvts_mbs.solvers.cosim`; the default) or "exudyn-monolithic" (every coordinate in Exudyn,
+        `CoupledForces`: the reference)
     metadata : extra entries for the result's metadata (scenario file, seed, ...)
 
     Returns
@@ -598,10 +591,7 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     step = float(checks.positive("step_s", step_s))
     every = int(checks.positive("record_every", record_every))
     checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP)
-    engine = default_engine(integrator) if engine is None else checks.choice("engine", engine, ENGINES)
-    if engine == "cosim" and integrator != "generalized-alpha":
-        raise InputError(f"integrator: {integrator} needs engine exudyn-monolithic (the co-simulation steps "
-                         f"the track with generalized-alpha)")
+    engine = ENGINES[0] if engine is None else checks.choice("engine", engine, ENGINES)
     check_step(model, step)
     n_steps = int(round(duration / step))
     if n_steps < 1:
@@ -617,7 +607,8 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     if engine == "cosim":
         from .cosim import CosimForces
 
-        forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius)
+        forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius,
+                             integrator)
         recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks())
         recorder.initial(state.q, forces.initial_forces())
         post_step = lambda q, v, a, t: recorder.record(*forces.accept(q, v, a, t))  # noqa: E731

@@ -31,7 +31,7 @@ import numpy as np
 from .. import checks
 from ..errors import InputError
 from .frequency import rail_blocks
-from .kernels import block_product, track_accept, track_predict
+from .kernels import block_product, rows_product, track_accept, track_predict, track_rates
 
 #: Directions of the pad coupling G with eigenvalues below this fraction of the largest carry no FD
 #: element (their stiffness is below round-off of the largest; point support: none beyond the pads).
@@ -160,6 +160,8 @@ class TrackSubstructure:
         self.q, self.v, self.a, self.aux = q0.copy(), np.zeros(q0.shape), np.zeros(q0.shape), np.zeros(q0.shape)
         self._scratch = [np.zeros(q0.shape) for _ in range(4)]              # aux_base, q_pred, v_pred, a_free
         self._y_free = np.zeros((2, rows.shape[0]))
+        self._stages = [None] * 4                                           # (v, a) at the RK4 stages
+        self._final = None
 
     def _block(self, blocks, x):
         """Block-diagonal product (square blocks of the mode order) of the rows of x (n_rows, n_r)."""
@@ -189,6 +191,50 @@ class TrackSubstructure:
         if self.damper_c.size:
             out -= ((y @ self.woodbury_ut.T) @ self.woodbury_w.T) @ self.woodbury_ut
         return out
+
+    def rows_at(self, q):
+        """Displacements at R (2, n_R), m, for rail coordinates q (2, n_r) in the block order."""
+        out = np.empty((2, self._rows.shape[0]))
+        rows_product(self._rows, q, out)
+        return out
+
+    # explicit stages (classical RK4 in lockstep with Exudyn's RK44) ------------------------------
+    #: Stage k starts from the committed state advanced by RK4_STEP[k] h along stage k - 1's rates; the
+    #: fifth evaluation is the new state (Exudyn's end-of-step accelerations).
+    RK4_STEP = (0.0, 0.5, 0.5, 1.0)
+
+    def stage_state(self, stage):
+        """(q, v) of the rails at RK4 stage 0-3, or at stage 4 the step's result (2, n_r each)."""
+        h = self.constants[0]
+        if stage == 0:
+            return self.q, self.v
+        if stage < 4:
+            c = self.RK4_STEP[stage] * h
+            return self.q + c * self._stages[stage - 1][0], self.v + c * self._stages[stage - 1][1]
+        v, a = (sum(w * s[i] for w, s in zip((1, 2, 2, 1), self._stages)) for i in (0, 1))
+        return self.q + h / 6 * v, self.v + h / 6 * a
+
+    def stage_rates(self, stage, q, v, loads, fraction):
+        """Stores and returns the rails' accelerations (2, n_r) at RK4 stage ``stage`` (state q, v; loads g
+        (2, n_R); the pads' FD law at ``fraction`` of the step, `ZenerStepper.force`)."""
+        load = self.gravity.copy()
+        z = self._directions(q)
+        history = self.pad_zener.force(z.ravel(), fraction).reshape(2, -1)
+        block_product(self.offsets, self.sizes, self.z_blocks.offsets, self.z_blocks.sizes, self.spreading,
+                      history, load, -1.0, True)
+        a = np.empty_like(q)
+        track_rates(np.ascontiguousarray(q), np.ascontiguousarray(v), load, self.modal_c, self.omega2,
+                    self.damper_shapes, self.damper_c, self._rows, np.ascontiguousarray(loads), a)
+        if stage < 4:
+            self._stages[stage] = (v, a)
+        else:
+            self._final = (q, v, a)
+        return a
+
+    def accept_stages(self):
+        """Take the RK4 step's result as the new state and commit the pads' FD history."""
+        self.q, self.v, self.a = (np.ascontiguousarray(x) for x in self._final)
+        self.pad_zener.commit(self._directions(self.q).ravel())
 
     def start(self, loads):
         """Initial accelerations at the static state under the loads g (2, n_R); returns R q (2, n_R)."""
