@@ -26,7 +26,7 @@ from .errors import SolverError
 from .excitation import german_high_speed_spectrum, sample_profile
 from .model import static_equilibrium
 from .solvers.frequency import solve_frequency
-from .solvers.time_domain import FADE_IN_S, simulate
+from .solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, FADE_IN_S, simulate
 
 #: Frequency-solver output -> (`TimeResult` attribute, name): wheel-rail force (N, 8 wheels), bogie
 #: (2 centres), wheelset (8 wheels) and rail (8 contacts) accelerations (m/s^2).
@@ -157,8 +157,8 @@ def run_label(run):
     return f"{run['integrator']}, {run['scheme'].upper()}, h = {run['step_s']:g} s{engine}"
 
 
-def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True, integrator="generalized-alpha",
-                      scheme="gl", engine=None):
+def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True, integrator=DEFAULT_INTEGRATOR,
+                      scheme=DEFAULT_FD_SCHEME, engine=None):
     """Multisine run (friction off, linearised Hertz) and its FRF errors against both frequency solvers.
 
     Parameters

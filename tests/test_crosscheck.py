@@ -3,7 +3,8 @@ multisine run against the frequency solver with the time integrator's own symbol
 laws, generalized-alpha symbols of velocity and acceleration). Both describe the same discrete linear
 system, so what is left is the transient that has not died out after the fade-in and 6 periods of 0.2 s
 (the wheelsets' elastic modes have no damping of their own): measured 1e-4 - 2e-4 and 0.02 deg; the
-bogie lines below 20 Hz carry the car's slow transient and are left out."""
+bogie lines below 20 Hz carry the car's slow transient and are left out. Generalized-alpha with GL on the
+default engine (the co-simulation), whose steady state the frequency solver reproduces exactly."""
 
 import dataclasses
 
@@ -18,7 +19,9 @@ def test_time_domain_frfs_equal_the_discrete_frequency_solver(tmp_path):
     scenario = load_scenario("refined_300kmh", rail_model="beam", support="point")
     track = dataclasses.replace(scenario.track, beam_rail_modes_f_max_hz=2500.0)
     model = build_model(dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2500.0), cache_dir=tmp_path)
-    result = crosscheck.linear_crosscheck(model, 4e-5, 0.2, 6, 1000.0, progress=False)
+    result = crosscheck.linear_crosscheck(model, 4e-5, 0.2, 6, 1000.0, progress=False, integrator="generalized-alpha",
+                                          scheme="gl")
+    assert result["engine"] == "cosim"
     lines = result["lines_hz"]
     keep = lines >= 20.0
     discrete = crosscheck.frf_errors({k: v[keep] for k, v in result["time_domain"].items()},

@@ -15,6 +15,9 @@ from cvts_mbs.solvers.frequency import solve_frequency
 from cvts_mbs.solvers.time_domain import CoupledForces, contact_inputs, simulate
 
 STEP = 4e-5   # s: resolves the small model's 2.5 kHz modes with 10 steps per period
+#: (integrator, engine) pairs: the default first, then the others; the monolithic engine is the reference.
+ENGINE_CASES = [("rk4", "cosim"), ("generalized-alpha", "cosim"), ("rk4", "exudyn-monolithic"),
+                ("generalized-alpha", "exudyn-monolithic")]
 
 
 @pytest.fixture(scope="module")
@@ -26,18 +29,19 @@ def small_model(tmp_path_factory):
     return build_model(scenario, cache_dir=tmp_path_factory.mktemp("cache"))
 
 
-def test_static_start_carries_the_weight_share(small_model):
+@pytest.mark.parametrize("integrator, engine", ENGINE_CASES)
+def test_static_start_carries_the_weight_share(small_model, integrator, engine):
     """t = 0 is the static equilibrium: every wheel carries (M_c/8 + M_t/4 + M_w/2) g; the elastic
     track redistributes 1e-4 between the wheels of a bogie (as in the static solver's test)."""
-    result = simulate(small_model, 2 * STEP, STEP, progress=False)
+    result = simulate(small_model, 2 * STEP, STEP, progress=False, integrator=integrator, engine=engine)
     np.testing.assert_allclose(result.force["wheel_rail"][0], analytic_wheel_load_N(small_model), rtol=1e-4)
     np.testing.assert_allclose(result.metadata["static_wheel_load_N"], result.force["wheel_rail"][0], rtol=1e-12)
 
 
-@pytest.mark.parametrize("integrator", ["generalized-alpha", "rk4"])
-def test_smooth_track_stays_at_rest(small_model, integrator):
+@pytest.mark.parametrize("integrator, engine", ENGINE_CASES)
+def test_smooth_track_stays_at_rest(small_model, integrator, engine):
     """No irregularity, friction on: every output within 1e-9 m of the static state over 0.1 s."""
-    result = simulate(small_model, 0.1, STEP, progress=False, integrator=integrator)
+    result = simulate(small_model, 0.1, STEP, progress=False, integrator=integrator, engine=engine)
     assert result.status == "completed" and result.steps == 2500
     for name, history in result.displacement.items():
         assert np.max(np.abs(history - history[0])) < 1e-9, name
@@ -133,11 +137,13 @@ def test_ffrf_body_equals_modal_body():
     np.testing.assert_allclose(ffrf, modal, rtol=0, atol=1e-9 * np.max(np.abs(modal)))
 
 
-def test_deep_dip_lifts_the_wheel(small_model):
+@pytest.mark.parametrize("integrator, engine", ENGINE_CASES[:2])
+def test_deep_dip_lifts_the_wheel(small_model, integrator, engine):
     """A 4 mm, 0.2 m dipped joint at 300 km/h unloads the wheels: contact is lost, the force is exactly 0
     while lifted, the run completes without NaN."""
     dip = DippedJoint(start_m=20.0, length_m=0.2, depth_m=4e-3)
-    result = simulate(small_model, 0.03, STEP, defects=[(dip, tuple(range(8)))], friction=False, progress=False)
+    result = simulate(small_model, 0.03, STEP, defects=[(dip, tuple(range(8)))], friction=False, progress=False,
+                      integrator=integrator, engine=engine)
     assert result.status == "completed"
     lost = result.contact_lost
     assert lost.any()
@@ -176,18 +182,22 @@ def test_history_is_committed_once_per_accepted_step(small_model):
 
 
 @pytest.mark.slow
-def test_steady_harmonic_response_matches_the_frequency_solver(small_model):
+@pytest.mark.parametrize("integrator, scheme, engine", [("rk4", "bdf2", "cosim"),
+                                                        ("generalized-alpha", "gl", "exudyn-monolithic")])
+def test_steady_harmonic_response_matches_the_frequency_solver(small_model, integrator, scheme, engine):
     """A small harmonic irregularity (0.2 um, 120 Hz at 300 km/h), friction off: the steady wheel-rail
-    force phasor from the time domain equals the frequency solver's with the discrete GL symbol of the
-    same step. Left: generalized alpha's own error ((omega h)^2 / 12 ~ 2e-5 per period at 120 Hz,
-    h = 2e-5 s) and the Hertz nonlinearity (amplitude / static ~ 4e-4): 5e-4 (measured 7e-5)."""
+    force phasor from the time domain equals the frequency solver's with the discrete symbol of the FD
+    scheme at the same step. Left: the integrator's own error (generalized-alpha: (omega h)^2 / 12 ~ 2e-5 per
+    period at 120 Hz, h = 2e-5 s; RK4: fourth order, far below) and the Hertz nonlinearity (amplitude /
+    static ~ 4e-4): 5e-4 (measured 7e-5)."""
     f0, amplitude, step, duration = 120.0, 2e-7, 2e-5, 0.25
     wavenumber = 2 * np.pi * f0 / small_model.scenario.speed_m_s
 
     def profile(s):
         return amplitude * np.sin(wavenumber * s)
 
-    result = simulate(small_model, duration, step, profile=profile, friction=False, progress=False)  # fades in
+    result = simulate(small_model, duration, step, profile=profile, friction=False, progress=False,  # fades in
+                      integrator=integrator, scheme=scheme, engine=engine)
     t = result.time_s
     steady = t > 0.15
     basis = np.column_stack([np.cos(2 * np.pi * f0 * t[steady]), np.sin(2 * np.pi * f0 * t[steady]),
@@ -197,15 +207,15 @@ def test_steady_harmonic_response_matches_the_frequency_solver(small_model):
     time_domain = coefficients[0] - 1j * coefficients[1]
     static_equilibrium(small_model)
     spectrum = german_high_speed_spectrum("vertical", "low", wavelength_band_m=(0.02, 200.0))
-    frequency = solve_frequency(small_model, np.array([f0]), spectrum, friction=False, dt=step)
+    frequency = solve_frequency(small_model, np.array([f0]), spectrum, friction=False, dt=step, scheme=scheme)
     # wheel j sees amplitude sin(omega t - k x_j + k s0): phasor -1j amplitude e^{i k s0} relative to wheel 1
     s0 = np.max(small_model.wheel_lags_m)
     expected = frequency.frf["wheel_rail_force"][0] * amplitude * (-1j) * np.exp(1j * wavenumber * s0)
     np.testing.assert_allclose(time_domain, expected, rtol=5e-4)
 
 
-@pytest.mark.parametrize("integrator", ["generalized-alpha", "rk4"])
-def test_non_finite_input_stops_the_run_and_keeps_the_results(small_model, integrator):
+@pytest.mark.parametrize("integrator, engine", ENGINE_CASES)
+def test_non_finite_input_stops_the_run_and_keeps_the_results(small_model, integrator, engine):
     """A NaN in the irregularity after 2 ms ends the run with a message; the steps before it are kept."""
     start = np.max(small_model.wheel_lags_m)
     speed = small_model.scenario.speed_m_s
@@ -213,7 +223,8 @@ def test_non_finite_input_stops_the_run_and_keeps_the_results(small_model, integ
     def broken(s):
         return np.where(s > start + 0.002 * speed, np.nan, 0.0)
 
-    result = simulate(small_model, 0.01, STEP, profile=broken, fade_in_s=0.0, progress=False, integrator=integrator)
+    result = simulate(small_model, 0.01, STEP, profile=broken, fade_in_s=0.0, progress=False, integrator=integrator,
+                      engine=engine)
     assert "non-finite" in result.status
     assert 0.0019 < result.time_s[-1] < 0.0021
     assert np.all(np.isfinite(result.force["wheel_rail"]))

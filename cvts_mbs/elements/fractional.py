@@ -85,6 +85,15 @@ class ZenerStepper:
         offset = self._previous_offset + fraction * (self._offset - self._previous_offset)
         return self._f0 + (self._gain * (x - self._x0) + offset)
 
+    def affine(self, fraction=1.0):
+        """(base, gain), each (n_elements,): the trial force of the step is ``base + gain x`` (N, N/m;
+        `force` at the same ``fraction``), for compiled callers that evaluate it themselves."""
+        if fraction == 1.0:
+            offset = self._offset
+        else:
+            offset = self._previous_offset + fraction * (self._offset - self._previous_offset)
+        return self._f0 - self._gain * self._x0 + offset, self._gain
+
     def tangent(self, x=None):
         """dF_n/dx_n, N/m, shape (n_elements,); constant for this linear law (``x`` is not used)."""
         return self._gain.copy()

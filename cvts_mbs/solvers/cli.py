@@ -9,7 +9,8 @@ import numpy as np
 from .. import checks
 from ..errors import InputError, SolverError
 from ..elements.grunwald import SCHEMES
-from .time_domain import DEFAULT_STEP_S, ENGINES, INPUT_SAMPLES_PER_STEP, NEWTON_TOLERANCES
+from .time_domain import (DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, DEFAULT_STEP_S, ENGINES, INPUT_SAMPLES_PER_STEP,
+                          NEWTON_TOLERANCES)
 
 
 def register(subparsers):
@@ -79,8 +80,7 @@ def run_command(args):
 #: Keys of a scenario's ``[simulation]`` table (defaults of ``cvts-mbs simulate``).
 SIMULATION_KEYS = ("duration_s", "step_s", "seed", "record_every", "irregularity", "newton_tolerances",
                    "integrator", "fd_scheme", "engine")
-#: Choices of the ``integrator`` and ``fd_scheme`` options, the first the default
-#: (`cvts_mbs.solvers.time_domain.simulate`).
+#: Choices of the ``integrator`` and ``fd_scheme`` options (defaults: `DEFAULT_INTEGRATOR`, `DEFAULT_FD_SCHEME`).
 INTEGRATOR_CHOICES = tuple(INPUT_SAMPLES_PER_STEP)
 FD_SCHEME_CHOICES = tuple(SCHEMES)
 #: Seed when neither the command line nor the scenario gives one (the step: `DEFAULT_STEP_S`).
@@ -108,10 +108,10 @@ def register_simulate(subparsers):
                              "their peak need tighter ones)" % NEWTON_TOLERANCES)
     parser.add_argument("--integrator", choices=INTEGRATOR_CHOICES,
                         help="time integrator: implicit generalized-alpha (second order) or explicit RK4 (fourth "
-                             "order) (default: scenario, else generalized-alpha)")
+                             "order) (default: scenario, else %s)" % DEFAULT_INTEGRATOR)
     parser.add_argument("--fd-scheme", choices=FD_SCHEME_CHOICES,
                         help="discretisation of the FD laws: Grünwald-Letnikov (first order) or BDF2 (second "
-                             "order) (default: scenario, else gl)")
+                             "order) (default: scenario, else %s)" % DEFAULT_FD_SCHEME)
     parser.add_argument("--engine", choices=ENGINES,
                         help="time-domain engine: the co-simulation of the Exudyn vehicle with the compiled track "
                              "substructure, or every coordinate in Exudyn (the reference) (default: scenario, else "
@@ -163,8 +163,9 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
     if isinstance(value, (str, bytes)) or np.size(value) != 2:
         raise InputError(f"{name}: must be two numbers (relative, absolute N), got {value!r}")
     options["newton_tolerances"] = tuple(float(x) for x in checks.positive(name, value))
-    for key, given, choices in (("integrator", integrator, INTEGRATOR_CHOICES), ("fd_scheme", fd_scheme, FD_SCHEME_CHOICES)):
-        options[key] = checks.choice(*pick(key, given, choices[0]), choices)
+    for key, given, choices, default in (("integrator", integrator, INTEGRATOR_CHOICES, DEFAULT_INTEGRATOR),
+                                         ("fd_scheme", fd_scheme, FD_SCHEME_CHOICES, DEFAULT_FD_SCHEME)):
+        options[key] = checks.choice(*pick(key, given, default), choices)
     options["engine"] = checks.choice(*pick("engine", engine, ENGINES[0]), ENGINES)
     return options
 

@@ -103,7 +103,7 @@ class CosimForces:
 
     def _update_committed_laws(self):
         """The step's affine primary Zener law after a commit."""
-        self._primary_base = self._primary_zener.force(np.zeros(self._primary_gain.size))
+        self._primary_base = self._primary_zener.affine()[0]
 
     def __call__(self, q, v, t):
         """Generalized forces (n_side,) on the vehicle's coordinates at the trial state (q, v) at t (s).
@@ -121,7 +121,7 @@ class CosimForces:
             compliance, friction = self.track.compliance, self.pad_friction.active
             contact_force, friction_force = self.contact_force, self.friction_force
         else:
-            base = self._primary_zener.force(np.zeros(self._primary_gain.size), fraction)
+            base = self._primary_zener.affine(fraction)[0]
             top, deflection0 = self._committed["top"], self._committed["pad_mean"]
             compliance, friction = self._no_compliance, False
             contact_force, friction_force = self.contact_force.copy(), self._committed["friction"].copy()
@@ -138,14 +138,13 @@ class CosimForces:
         track = self.track
         if stage == 0 and self._reuse is not None and np.array_equal(self._reuse[0], q) and \
                 np.array_equal(self._reuse[1], v):
-            track._stages[0] = (track.v, track.a)     # the last step's result: the same state and forces
+            track.reuse_stage()                         # the last step's result: the same state and forces
             return self._reuse[2]
-        q_track, v_track = track.stage_state(stage)
-        y = track.rows_at(q_track)
-        base = self._primary_zener.force(np.zeros(self._primary_gain.size), fraction)
+        y = track.stage(stage, fraction)
+        base = self._primary_zener.affine(fraction)[0]
         out = self._vehicle_forces(q, v, t, base, y[:, :4].T.ravel(), -y[:, 4:].ravel(), self._no_compliance,
                                    self.pad_friction.active, self.contact_force, self.friction_force)
-        track.stage_rates(stage, q_track, v_track, self._loads(self.contact_force, self.friction_force), fraction)
+        track.stage_rates(self._loads(self.contact_force, self.friction_force))
         self._last = self._last + (y,)
         return out
 
@@ -158,7 +157,7 @@ class CosimForces:
             side.secondary.stiffness, side.secondary.damping, self._primary_gain, base, self.primary_friction.active,
             self.primary_friction.state, side.gravity, side.load_rows, side.vehicle_stiffness, side.irregularity(t), top,
             deflection0, compliance, kind, first, second, third, friction, self.pad_friction.state, contact_force,
-            friction_force, CONTACT_TOLERANCE_N, self._out, self._deflections)
+            friction_force, CONTACT_TOLERANCE_N, self._out, self._deflections, compliance is not self._no_compliance)
         if iterations == -1:
             raise SolverError(f"co-simulation: the contact and pad-friction solve did not converge at t = {t:.6g} s")
         if iterations == -2 or not np.all(np.isfinite(self._out)):

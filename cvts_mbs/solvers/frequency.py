@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from numba import njit, prange
 from scipy.sparse.csgraph import connected_components
 
 from .. import checks
@@ -128,7 +128,7 @@ class RailReceptance:
         `integrator_symbols` for those of a time integrator).
         """
         s1, s2 = (1j * omega, -omega**2) if symbols is None else symbols
-        s1, s2 = (np.ascontiguousarray(np.broadcast_to(x, omega.shape), dtype=complex) for x in (s1, s2))
+        s1, s2 = (np.ascontiguousarray(x, dtype=complex) for x in (s1, s2))
         pad_stiffness = np.asarray(pad_stiffness, dtype=complex).reshape(-1, 1)
         z = None if element_stiffness is None else np.asarray(element_stiffness, dtype=complex)
         n_r = self._observe.shape[1]
@@ -179,7 +179,7 @@ def _real_left_product(real, stack):
 SOLVE_TILE = 32
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, parallel=True)
 def _solve_block(diagonal, couplings, s1, s2, weights, loads, out):
     """out (m, n_f, c) = A^-1 loads at each frequency for ``A = diag(diagonal[0] + s1 diagonal[1] +
     s2 diagonal[2]) + sum_g weights[:, g] couplings[g]``: Gaussian elimination with partial pivoting
@@ -191,10 +191,11 @@ def _solve_block(diagonal, couplings, s1, s2, weights, loads, out):
     (n_f, n_g) N/m (complex)."""
     m, c, n_f = loads.shape[0], loads.shape[1], s1.size
     n = m + c
-    re = np.empty((m, n, SOLVE_TILE))
-    im = np.empty((m, n, SOLVE_TILE))
-    for start in range(0, n_f, SOLVE_TILE):
+    for tile_index in prange((n_f + SOLVE_TILE - 1) // SOLVE_TILE):     # tiles in parallel
+        start = tile_index * SOLVE_TILE
         tile = min(SOLVE_TILE, n_f - start)
+        re = np.empty((m, n, SOLVE_TILE))
+        im = np.empty((m, n, SOLVE_TILE))
         for i in range(m):                                           # [A | loads]
             for j in range(m):
                 for t in range(tile):
@@ -318,15 +319,15 @@ class _Vehicle:
         #: observed rows: contact displacements (8), primary deflections (8), car body (1), bogies (2), wheelsets (8)
         self.observe = np.vstack([contacts, dense(groups["primary"].rows)]
                                  + [dense(model.outputs[name]) for name in VEHICLE_OUTPUTS])
-        blocks = [index[model.blocks[f"wheelset_{j}"]] for j in range(4)]
-        self.border = np.setdiff1d(index, np.concatenate(blocks))
+        blocks = [model.blocks[f"wheelset_{j}"] for j in range(4)]                  # slices of index
+        self.border = np.setdiff1d(index, np.concatenate([index[w] for w in blocks]))
         border = np.ix_(self.border, self.border)
         self.border_matrices = np.stack([stiffness[border], damping[border], np.diag(model.mass[self.border])])
         self.wheelsets = []
         for w in blocks:
             springs = np.flatnonzero(self.rows[:, w].any(axis=1))
-            others = np.setdiff1d(index, np.concatenate([w, self.border]))
-            block = np.ix_(w, w)
+            others = np.setdiff1d(index, np.concatenate([index[w], self.border]))
+            block = (w, w)
             if (np.any(self.rows[np.ix_(springs, others)]) or np.any(stiffness[w][:, others]) or np.any(damping[w][:, others])
                     or np.any(stiffness[w][:, self.border]) or np.any(damping[w][:, self.border])
                     or np.count_nonzero(stiffness[block] - np.diag(np.diag(stiffness[block])))
@@ -337,7 +338,7 @@ class _Vehicle:
             shapes = self.rows[springs][:, w]
             self.wheelsets.append(_WheelsetBlock(
                 w, springs, bridges, loaded,
-                np.stack([np.diag(stiffness[block]), np.diag(damping[block]), model.mass[w]]),
+                np.stack([np.diag(stiffness[block]), np.diag(damping[block]), model.mass[index][w]]),
                 shapes[:, :, None] * shapes[:, None, :],
                 np.hstack([self.rows[bridges][:, w].T, self.loads[w][:, loaded]])))
 
@@ -354,7 +355,7 @@ class _Vehicle:
         x = np.zeros((self.n_q, n_f, self.loads.shape[1]), dtype=complex)      # A_g^-1 loads, (n_q, n_f, 8)
         solved = []
         for ws in self.wheelsets:
-            y = np.empty((ws.index.size, n_f, ws.loads.shape[1]), dtype=complex)
+            y = np.empty((ws.loads.shape[0], n_f, ws.loads.shape[1]), dtype=complex)
             _solve_block(ws.diagonal, ws.couplings, s1, s2, np.ascontiguousarray(k_springs[:, ws.springs]), ws.loads, y)
             n_br, k = ws.bridges.size, k_springs[:, ws.bridges]
             # A_wb = W^T diag(k) B, W and B the wheelset and border parts of the bridging rows
@@ -362,7 +363,7 @@ class _Vehicle:
             bridge = self.rows[ws.bridges][:, border]                                  # B, (n_br, n_b)
             schur -= bridge.T @ (wy[..., :n_br] * k[:, None, :]) @ bridge
             right[:, :, ws.loaded] -= bridge.T @ wy[..., n_br:]
-            x[np.ix_(ws.index, np.arange(n_f), ws.loaded)] = y[..., n_br:]
+            x[ws.index, :, ws.loaded] = y[..., n_br:]
             solved.append(y)
         x_b = np.linalg.solve(schur, right)                                            # (n_f, n_b, 8)
         x[border] = x_b.transpose(1, 0, 2)
@@ -375,12 +376,12 @@ class _Vehicle:
 
 @dataclasses.dataclass
 class _WheelsetBlock:
-    """One wheelset's coordinates ``index`` in `_Vehicle`: the springs meeting them (rows of
+    """One wheelset's coordinates ``index`` (a slice) in `_Vehicle`: the springs meeting them (rows of
     `_Vehicle.rows`), those also meeting the border (``bridges``), the contacts ``loaded`` there; the
     block's ``diagonal`` (3, m) and spring ``couplings`` (n_s, m, m) for `_solve_block`, and its
     right-hand sides ``loads`` (m, n_bridges + n_loaded): bridging rows, then contact loads."""
 
-    index: np.ndarray
+    index: slice
     springs: np.ndarray
     bridges: np.ndarray
     loaded: np.ndarray

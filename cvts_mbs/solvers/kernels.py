@@ -217,6 +217,30 @@ def track_rates(q, v, load, modal_c, omega2, damper_shapes, damper_c, rows, load
 
 
 @njit(cache=True, fastmath=True)
+def track_stage(h_step, q, v, stage_q_rate, stage_v_rate, gravity, zener_base, zener_gain, offsets, sizes, z_offsets,
+                z_sizes, projection, spreading, modal_c, omega2, damper_shapes, damper_c, rows, q_stage, v_stage, y,
+                load):
+    """An explicit stage's state of the rails, q + h_step q_rate and v + h_step v_rate (2, n; into q_stage,
+    v_stage), its displacements at R (into y, (2, n_R)) and its load without the R loads (into ``load``):
+    gravity and the pads' FD force -V L (base + gain V^T q) (`ZenerStepper.affine`; V^T by ``projection``,
+    V L by ``spreading`` in the layout of `block_product`)."""
+    n_rails, n = q.shape
+    for k in range(n_rails):
+        for i in range(n):
+            q_stage[k, i] = q[k, i] + h_step * stage_q_rate[k, i]
+            v_stage[k, i] = v[k, i] + h_step * stage_v_rate[k, i]
+            load[k, i] = gravity[k, i]
+    rows_product(rows, q_stage, y)
+    n_z = zener_gain.size // n_rails
+    z = np.zeros((n_rails, n_z))
+    block_product(z_offsets, z_sizes, offsets, sizes, projection, q_stage, z, 1.0, False)
+    for k in range(n_rails):
+        for i in range(n_z):
+            z[k, i] = zener_base[k * n_z + i] + zener_gain[k * n_z + i] * z[k, i]
+    block_product(offsets, sizes, z_offsets, z_sizes, spreading, z, load, -1.0, True)
+
+
+@njit(cache=True, fastmath=True)
 def track_accept(constants, loads, load_response_t, aux_base, q_pred, v_pred, a_free, q, v, a, aux):
     """Finish the step under the loads g (n_rails, n_R): a = a_free + S g (S^T (n_R, n) given), and the
     new q, v, aux (in place)."""
@@ -242,8 +266,35 @@ def contact_force_law(kind, approach, first, second, third):
 
 
 @njit(cache=True)
+def solve_small(matrix, rhs):
+    """x with matrix x = rhs for a small dense system (Gaussian elimination with partial pivoting; the
+    arguments are overwritten)."""
+    n = rhs.size
+    for column in range(n):
+        pivot = column
+        for row in range(column + 1, n):
+            if abs(matrix[row, column]) > abs(matrix[pivot, column]):
+                pivot = row
+        if pivot != column:
+            for j in range(n):
+                matrix[column, j], matrix[pivot, j] = matrix[pivot, j], matrix[column, j]
+            rhs[column], rhs[pivot] = rhs[pivot], rhs[column]
+        for row in range(column + 1, n):
+            factor = matrix[row, column] / matrix[column, column]
+            for j in range(column, n):
+                matrix[row, j] -= factor * matrix[column, j]
+            rhs[row] -= factor * rhs[column]
+    for row in range(n - 1, -1, -1):
+        total = rhs[row]
+        for j in range(row + 1, n):
+            total -= matrix[row, j] * rhs[j]
+        rhs[row] = total / matrix[row, row]
+    return rhs
+
+
+@njit(cache=True)
 def solve_contacts(kind, approach0, deflection0, compliance, first, second, third, friction, berg_state,
-                   contact_force, friction_force, tolerance_N):
+                   contact_force, friction_force, tolerance_N, implicit=True):
     """Contact forces p (8) and pad friction forces f (2 n_pads) at the end of a step, implicit through the
     track's one-step compliance.
 
@@ -257,14 +308,25 @@ def solve_contacts(kind, approach0, deflection0, compliance, first, second, thir
     ``berg_state`` (8, 2 n_pads): x0, x_last, f_last, direction, x_ref, f_ref, x2, f_max (`berg_trial`).
     The contact law: ``kind``, ``first``, ``second``, ``third`` as `contact_force_law`.
     Contact order: wheelset j right, left at 2j, 2j + 1; pads of rail 0, then rail 1.
+    Not ``implicit`` (an explicit stage): the forces at approach0 and deflection0 themselves.
     Returns the iterations taken (-1 if not converged in SOLVE_ITERATIONS), and the contact tangents (8).
     """
+    if not implicit:
+        force, tangent = contact_force_law(kind, approach0, first, second, third)
+        contact_force[:] = force
+        if friction:
+            f_new, _ = berg_trial(deflection0, berg_state[0], berg_state[1], berg_state[2], berg_state[3],
+                                  berg_state[4], berg_state[5], berg_state[6], berg_state[7])
+            friction_force[:] = f_new
+        return 1, tangent
     n_pads = deflection0.size // 2
     n_rows = compliance.shape[0]
     load = np.zeros(n_rows)
     approach = np.empty(8)
     deflection = np.empty(2 * n_pads)
     tangent = np.zeros(8)
+    jacobian = np.empty((4, 4))
+    residual = np.empty(4)
     for iteration in range(SOLVE_ITERATIONS):
         for rail in range(2):
             for j in range(4):
@@ -279,14 +341,12 @@ def solve_contacts(kind, approach0, deflection0, compliance, first, second, thir
         force, tangent = contact_force_law(kind, approach, first, second, third)
         largest = 0.0
         for rail in range(2):
-            jacobian = np.eye(4)
-            residual = np.empty(4)
             for j in range(4):
                 residual[j] = contact_force[2 * j + rail] - force[2 * j + rail]
                 largest = max(largest, abs(residual[j]))
                 for m in range(4):
-                    jacobian[j, m] += tangent[2 * j + rail] * compliance[j, m]
-            update = np.linalg.solve(jacobian, residual)
+                    jacobian[j, m] = (1.0 if j == m else 0.0) + tangent[2 * j + rail] * compliance[j, m]
+            update = solve_small(jacobian, residual)
             for j in range(4):
                 contact_force[2 * j + rail] -= update[j]
         if friction:
@@ -305,7 +365,7 @@ def solve_contacts(kind, approach0, deflection0, compliance, first, second, thir
 def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain, primary_base, primary_friction,
                    primary_state, gravity, load_rows, vehicle_stiffness, irregularity, rail_top, deflection0,
                    compliance, kind, first, second, third, friction, berg_state, contact_force, friction_force,
-                   tolerance_N, out, deflections):
+                   tolerance_N, out, deflections, implicit):
     """Generalized forces on the vehicle's coordinates (`cvts_mbs.solvers.time_domain.VehicleSide.load`)
     at the trial state (q, v) of the co-simulation, with the contacts and pad friction solved through the
     track's one-step compliance (`solve_contacts`).
@@ -315,7 +375,7 @@ def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain
     ``primary_base + primary_gain x`` (N, N/m) plus, with ``primary_friction``, Berg (``primary_state`` as
     ``berg_state``); gravity (n_side), load_rows (n_side, n_s + n_p + 8) = -rows^T, the vehicle's
     coupling stiffness (9, 9) on the first 9 coordinates; irregularity and rail_top (8) at the contacts,
-    m; the rest as `solve_contacts`. Fills ``out`` (n_side) and ``deflections`` (n_s + n_p + 8: secondary,
+    m; the rest as `solve_contacts` (``implicit`` False: an explicit stage). Fills ``out`` (n_side) and ``deflections`` (n_s + n_p + 8: secondary,
     primary, contact approach from the wheels and input); returns the iterations (-1: not converged, -2: a
     non-finite input or state)."""
     n_s = secondary_k.size
@@ -339,7 +399,7 @@ def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain
     if not (np.all(np.isfinite(approach0)) and np.all(np.isfinite(element[:n_s + n_p]))):
         return -2
     iterations, _ = solve_contacts(kind, approach0, deflection0, compliance, first, second, third, friction, berg_state,
-                                   contact_force, friction_force, tolerance_N)
+                                   contact_force, friction_force, tolerance_N, implicit)
     for k in range(8):
         element[n_s + n_p + k] = contact_force[k]
     for i in range(side.size):

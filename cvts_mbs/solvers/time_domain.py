@@ -50,6 +50,13 @@ CONTACT_LAWS = ("nonlinear", "linear")
 INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "rk4": 2}
 #: Default time step of `simulate` and ``cvts-mbs simulate``, s.
 DEFAULT_STEP_S = 1e-5
+#: Default integrator and FD scheme: the accurate configuration. Against the continuous frequency solver to
+#: 2 kHz (validation/crosscheck.py's 400 lines, beam rail on point pads, h = 1e-5 s) RK4 with BDF2 leaves
+#: 0.23 % / 0.11 deg on the wheel-rail force and 0.64 % / 0.21 deg on the rail acceleration; generalized-alpha
+#: needs h < 2.5e-6 s with BDF2 for the same (5.4 % on the rail at 2.5e-6 s, 52 % at 1e-5 s) and GL's
+#: symbol alone is 7 % off at 1e-5 s (validation/step_accuracy.py).
+DEFAULT_INTEGRATOR = "rk4"
+DEFAULT_FD_SCHEME = "bdf2"
 #: Time-domain engines of `simulate`, the first the default: the co-simulation of the Exudyn vehicle with
 #: the track substructure (`cvts_mbs.solvers.cosim`), and every coordinate in Exudyn (`CoupledForces`).
 ENGINES = ("cosim", "exudyn-monolithic")
@@ -549,7 +556,7 @@ def check_step(model, step_s):
 
 def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(), friction=True, memory="fast",
              record_every=1, progress=True, spectral_radius=0.9, fade_in_s=FADE_IN_S, contact="nonlinear",
-             newton_tolerances=NEWTON_TOLERANCES, scheme="gl", integrator="generalized-alpha", engine=None,
+             newton_tolerances=NEWTON_TOLERANCES, scheme=DEFAULT_FD_SCHEME, integrator=DEFAULT_INTEGRATOR, engine=None,
              metadata=None):
     """Integrate the coupled model from its static equilibrium over ``duration_s``.
 

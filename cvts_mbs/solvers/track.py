@@ -31,7 +31,7 @@ import numpy as np
 from .. import checks
 from ..errors import InputError
 from .frequency import rail_blocks
-from .kernels import block_product, rows_product, track_accept, track_predict, track_rates
+from .kernels import block_product, track_accept, track_predict, track_rates, track_stage
 
 #: Directions of the pad coupling G with eigenvalues below this fraction of the largest carry no FD
 #: element (their stiffness is below round-off of the largest; point support: none beyond the pads).
@@ -160,8 +160,10 @@ class TrackSubstructure:
         self.q, self.v, self.a, self.aux = q0.copy(), np.zeros(q0.shape), np.zeros(q0.shape), np.zeros(q0.shape)
         self._scratch = [np.zeros(q0.shape) for _ in range(4)]              # aux_base, q_pred, v_pred, a_free
         self._y_free = np.zeros((2, rows.shape[0]))
-        self._stages = [None] * 4                                           # (v, a) at the RK4 stages
-        self._final = None
+        self._stages = [(np.zeros(q0.shape), np.zeros(q0.shape)) for _ in range(4)]   # RK4: (v, a) per stage
+        self._stage_state = [tuple(np.zeros(q0.shape) for _ in range(3)) for _ in range(5)]  # (q, v, load)
+        self._final_a = np.zeros(q0.shape)
+        self._current = None
 
     def _block(self, blocks, x):
         """Block-diagonal product (square blocks of the mode order) of the rows of x (n_rows, n_r)."""
@@ -192,48 +194,52 @@ class TrackSubstructure:
             out -= ((y @ self.woodbury_ut.T) @ self.woodbury_w.T) @ self.woodbury_ut
         return out
 
-    def rows_at(self, q):
-        """Displacements at R (2, n_R), m, for rail coordinates q (2, n_r) in the block order."""
-        out = np.empty((2, self._rows.shape[0]))
-        rows_product(self._rows, q, out)
-        return out
-
     # explicit stages (classical RK4 in lockstep with Exudyn's RK44) ------------------------------
     #: Stage k starts from the committed state advanced by RK4_STEP[k] h along stage k - 1's rates; the
-    #: fifth evaluation is the new state (Exudyn's end-of-step accelerations).
+    #: fifth evaluation (stage 4) is the step's result (Exudyn's end-of-step accelerations).
     RK4_STEP = (0.0, 0.5, 0.5, 1.0)
 
-    def stage_state(self, stage):
-        """(q, v) of the rails at RK4 stage 0-3, or at stage 4 the step's result (2, n_r each)."""
+    def stage(self, stage, fraction):
+        """Set up RK4 stage ``stage`` (0-3, or 4: the step's result) with the pads' FD law at ``fraction`` of
+        the step; returns the rails' displacements at R there (2, n_R), m. `stage_rates` finishes it."""
         h = self.constants[0]
         if stage == 0:
-            return self.q, self.v
-        if stage < 4:
-            c = self.RK4_STEP[stage] * h
-            return self.q + c * self._stages[stage - 1][0], self.v + c * self._stages[stage - 1][1]
-        v, a = (sum(w * s[i] for w, s in zip((1, 2, 2, 1), self._stages)) for i in (0, 1))
-        return self.q + h / 6 * v, self.v + h / 6 * a
-
-    def stage_rates(self, stage, q, v, loads, fraction):
-        """Stores and returns the rails' accelerations (2, n_r) at RK4 stage ``stage`` (state q, v; loads g
-        (2, n_R); the pads' FD law at ``fraction`` of the step, `ZenerStepper.force`)."""
-        load = self.gravity.copy()
-        z = self._directions(q)
-        history = self.pad_zener.force(z.ravel(), fraction).reshape(2, -1)
-        block_product(self.offsets, self.sizes, self.z_blocks.offsets, self.z_blocks.sizes, self.spreading,
-                      history, load, -1.0, True)
-        a = np.empty_like(q)
-        track_rates(np.ascontiguousarray(q), np.ascontiguousarray(v), load, self.modal_c, self.omega2,
-                    self.damper_shapes, self.damper_c, self._rows, np.ascontiguousarray(loads), a)
-        if stage < 4:
-            self._stages[stage] = (v, a)
+            step, rates = 0.0, (self.v, self.a)
+        elif stage < 4:
+            step, rates = self.RK4_STEP[stage] * h, self._stages[stage - 1]
         else:
-            self._final = (q, v, a)
+            step = h
+            rates = [(self._stages[0][i] + 2 * self._stages[1][i] + 2 * self._stages[2][i] + self._stages[3][i]) / 6
+                     for i in (0, 1)]
+        base, gain = self.pad_zener.affine(fraction)
+        q_stage, v_stage, load = self._stage_state[stage]
+        y = np.empty((2, self._rows.shape[0]))
+        track_stage(step, self.q, self.v, rates[0], rates[1], self.gravity, base, gain, self.offsets, self.sizes,
+                    self.z_blocks.offsets, self.z_blocks.sizes, self.projection, self.spreading, self.modal_c,
+                    self.omega2, self.damper_shapes, self.damper_c, self._rows, q_stage, v_stage, y, load)
+        self._current = stage
+        return y
+
+    def stage_rates(self, loads):
+        """Finish the stage set up by `stage` under the loads g (2, n_R): its accelerations (2, n_r), kept
+        (with its velocities) for the later stages."""
+        q_stage, v_stage, load = self._stage_state[self._current]
+        a = self._stages[self._current][1] if self._current < 4 else self._final_a
+        track_rates(q_stage, v_stage, load, self.modal_c, self.omega2, self.damper_shapes, self.damper_c, self._rows,
+                    np.ascontiguousarray(loads), a)
+        if self._current < 4:
+            self._stages[self._current][0][:] = v_stage
         return a
+
+    def reuse_stage(self):
+        """Stage 0 from the last step's result (the same state and forces): its rates are the state's."""
+        self._stages[0][0][:] = self.v
+        self._stages[0][1][:] = self.a
 
     def accept_stages(self):
         """Take the RK4 step's result as the new state and commit the pads' FD history."""
-        self.q, self.v, self.a = (np.ascontiguousarray(x) for x in self._final)
+        q_stage, v_stage, _ = self._stage_state[4]
+        self.q[:], self.v[:], self.a[:] = q_stage, v_stage, self._final_a
         self.pad_zener.commit(self._directions(self.q).ravel())
 
     def start(self, loads):
