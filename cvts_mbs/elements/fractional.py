@@ -57,6 +57,7 @@ class ZenerStepper:
         self._gain = (b + c * kappa_sigma) / (1.0 + a * kappa_sigma)
         self._history_gain = kappa_sigma / (1.0 + a * kappa_sigma)
         self._x0, self._f0 = x0, b * x0
+        self._static_base = self._f0 - self._gain * x0     # F at x = 0 without the history (`affine`)
         self._a, self._c = a, c
         if memory == "fast":
             self._memory = _FastSum(columns, n)
@@ -89,10 +90,9 @@ class ZenerStepper:
         """(base, gain), each (n_elements,): the trial force of the step is ``base + gain x`` (N, N/m;
         `force` at the same ``fraction``), for compiled callers that evaluate it themselves."""
         if fraction == 1.0:
-            offset = self._offset
-        else:
-            offset = self._previous_offset + fraction * (self._offset - self._previous_offset)
-        return self._f0 - self._gain * self._x0 + offset, self._gain
+            return self._static_base + self._offset, self._gain
+        offset = self._previous_offset + fraction * (self._offset - self._previous_offset)
+        return self._static_base + offset, self._gain
 
     def tangent(self, x=None):
         """dF_n/dx_n, N/m, shape (n_elements,); constant for this linear law (``x`` is not used)."""

@@ -99,7 +99,10 @@ class CosimForces:
 
     def _loads(self, contact_force, friction_force):
         """Track loads g (2, n_R): [-p of the rail's contacts (wheelsets 1-4); pad friction]."""
-        return np.hstack([-contact_force.reshape(4, 2).T, friction_force.reshape(2, -1)])
+        loads = np.empty((2, 4 + self.n_pads))
+        loads[:, :4] = -contact_force.reshape(4, 2).T
+        loads[:, 4:] = friction_force.reshape(2, -1)
+        return loads
 
     def _update_committed_laws(self):
         """The step's affine primary Zener law after a commit."""
