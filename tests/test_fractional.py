@@ -362,3 +362,18 @@ def test_bad_stepper_options_are_rejected(options, name):
     zener = railpads(2 if name == "n_elements" else 1)
     with pytest.raises(InputError, match=f"^{name}:"):
         zener.stepper(**{"dt": DT, **options})
+
+
+@pytest.mark.parametrize("scheme", ["gl", "bdf2"])
+def test_affine_form_equals_the_trial_force_at_every_fraction(scheme):
+    """`ZenerStepper.affine` (the form compiled callers evaluate): base + gain x equals `force(x, fraction)`
+    at the step's end and inside it, after a history of commits with a preload."""
+    law = FractionalZener(a=5.6e-3, b=1.96e7, c=5.2e6, alpha=0.3)
+    stepper = law.stepper(1e-5, scheme=scheme, x0=np.array([1e-4, -2e-4, 0.0]))
+    rng = np.random.default_rng(7)
+    for x in 1e-4 + rng.normal(0, 1e-5, (50, 3)):
+        stepper.commit(x)
+    trial = rng.normal(0, 1e-4, 3)
+    for fraction in (0.0, 0.5, 1.0):
+        base, gain = stepper.affine(fraction)
+        np.testing.assert_allclose(base + gain * trial, stepper.force(trial, fraction), rtol=1e-13, atol=1e-9)

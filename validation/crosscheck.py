@@ -9,10 +9,10 @@
    (b) the frequency solver with the time integrator's own steady-state symbols (GL symbol of the FD laws,
        generalized-alpha symbols of velocity and acceleration, `integrator_symbols`): the same discrete
        system, so only round-off, Newton tolerance and transients are left;
-   and (a) again at half the step, to show how the discretisation error shrinks. Then the same at the
-   default step with the fourth-order option: explicit RK4 with the second-order BDF2 discretisation of the
-   FD laws (`ACCURATE`), against (a) and against (b') the frequency solver with the BDF2 symbol and exact
-   time derivatives (so that RK4's own error is left).
+   and (a) again at half the step, to show how the discretisation error shrinks. First of all the default
+   configuration (`ACCURATE`, on the default engine, the co-simulation): explicit RK4 with the second-order
+   BDF2 discretisation of the FD laws at the default step, against (a) and against (b') the frequency solver
+   with the BDF2 symbol and exact time derivatives (so that RK4's own error is left).
 2. Random (linear): a long history under the German spectrum; Welch PSDs (Hann, 50 % overlap) against the
    pseudo-excitation PSDs, with the chi-square 95 % band of the Welch estimate; the fraction of frequency
    bins from 5 Hz to 3 kHz inside the band.
@@ -34,6 +34,7 @@ Writes ``crosscheck.json`` (and the file named by --json), ``frf_*.png``, ``psd_
 
 import argparse
 import os
+import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -45,10 +46,12 @@ from cvts_mbs.crosscheck import (CHANNELS, SIGNIFICANT, frequency_frfs, frf_erro
                                  linear_crosscheck, octave_band_ratios, random_crosscheck, run_label)
 from cvts_mbs.io import write_json  # noqa: E402
 from cvts_mbs.model import build_model, load_scenario  # noqa: E402
+from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR  # noqa: E402
 
 
-#: The fourth-order configuration: (integrator, FD scheme) of `cvts_mbs.solvers.time_domain.simulate`.
-ACCURATE = ("rk4", "bdf2")
+#: The default configuration of `cvts_mbs.solvers.time_domain.simulate`: (integrator, FD scheme), the
+#: fourth-order RK4 with BDF2 on the default engine (the co-simulation).
+ACCURATE = (DEFAULT_INTEGRATOR, DEFAULT_FD_SCHEME)
 #: The target of the FRF comparison to 2 kHz: relative magnitude error and phase error (deg).
 FRF_TARGET = (0.02, 2.0)
 
@@ -121,6 +124,7 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "output" / "crosscheck")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
     model = build_model(load_scenario(args.scenario, rail_model=args.rail, support=args.support))
     summary = {"scenario": args.scenario, "rail": args.rail, "support": args.support, "step_s": args.step}
     runs = [linear_crosscheck(model, step, args.period, args.periods, 2000.0, integrator=integrator, scheme=scheme)
@@ -128,7 +132,7 @@ def main(argv=None):
                                              (args.step / 2, "generalized-alpha", "gl"))]
     plot_frfs(runs, args.out)
     summary["frf"] = {"lines": int(runs[0]["lines_hz"].size), "target": list(FRF_TARGET), "runs": [
-        {"integrator": run["integrator"], "scheme": run["scheme"], "step_s": run["step_s"],
+        {"integrator": run["integrator"], "scheme": run["scheme"], "engine": run["engine"], "step_s": run["step_s"],
          "errors_vs_frequency_solver": run["errors_continuous"],
          "errors_vs_discrete_frequency_solver": run["errors_discrete"], "wall_time_s": run["wall_time_s"]}
         for run in runs]}
@@ -136,8 +140,9 @@ def main(argv=None):
     summary["frf"]["fd_scheme_alone"] = {
         scheme: frf_errors(frequency_frfs(model, runs[0]["lines_hz"], args.step, scheme), runs[0]["continuous"],
                            runs[0]["lines_hz"], 2000.0) for scheme in ("gl", "bdf2")}
-    # the headline: the fourth-order option at the default step
-    summary["frf_configuration"] = {"integrator": ACCURATE[0], "scheme": ACCURATE[1], "step_s": args.step}
+    # the headline: the default configuration (RK4 + BDF2 on the co-simulation) at the default step
+    summary["frf_configuration"] = {"integrator": ACCURATE[0], "scheme": ACCURATE[1], "engine": runs[0]["engine"],
+                                    "step_s": args.step}
     summary["max_frf_magnitude_error"] = {k: v["magnitude"] for k, v in runs[0]["errors_continuous"].items()}
     summary["max_frf_phase_error_deg"] = {k: v["phase_deg"] for k, v in runs[0]["errors_continuous"].items()}
     if not args.skip_random:
@@ -153,6 +158,7 @@ def main(argv=None):
             f.write("centre_hz," + ",".join(CHANNELS) + "\n")
             for row in rows:
                 f.write(f"{row['centre_hz']:g}," + ",".join(f"{row[n]:.3f}" for n in CHANNELS) + "\n")
+    summary["wall_time_s"] = time.perf_counter() - started
     write_json(args.out / "crosscheck.json", summary)
     if args.json:
         write_json(args.json, summary)
