@@ -369,7 +369,7 @@ def test_affine_form_equals_the_trial_force_at_every_fraction(scheme):
     """`ZenerStepper.affine` (the form compiled callers evaluate): base + gain x equals `force(x, fraction)`
     at the step's end and inside it, after a history of commits with a preload."""
     law = FractionalZener(a=5.6e-3, b=1.96e7, c=5.2e6, alpha=0.3)
-    stepper = law.stepper(1e-5, scheme=scheme, x0=np.array([1e-4, -2e-4, 0.0]))
+    stepper = law.stepper(1e-5, scheme=scheme, x0=np.array([1e-4, -2e-4, 0.0]), n_elements=3)
     rng = np.random.default_rng(7)
     for x in 1e-4 + rng.normal(0, 1e-5, (50, 3)):
         stepper.commit(x)
