@@ -1,18 +1,27 @@
 """The co-simulation engine: Exudyn integrates the vehicle (car body and bogies as rigid bodies, the four
-wheelsets as modal or FFRF bodies), the track substructure (`cvts_mbs.solvers.track`) steps both rails
-in lockstep with the same generalized-alpha scheme, and the two meet at the contacts.
+wheelsets as modal bodies), the track substructure (`cvts_mbs.solvers.track`: both rails on their pads
+with the end dampers, compiled) steps both rails in lockstep with the same scheme, and the two meet at
+the contacts and the pads' friction.
 
-Per step, the track's free response y_free (its state advanced with no new contact or pad-friction
-load) and its constant one-step compliance H give the rail displacements at the contacts and pad means
-as ``y_free + H g`` for any loads g. Each Exudyn force callback, at a trial vehicle state, solves the
-contact forces (Hertz with loss of contact) and the pads' Berg friction through H
-(`cvts_mbs.solvers.kernels.solve_contacts`): the coupling is implicit, as in the monolithic engine where
-every coordinate is in one Newton iteration. The accepted step's loads then finish the track step and
-commit every history (post-step). The vehicle's Jacobian handed to Exudyn contains the contacts through
-H: ``K_c = (k_H^-1 + H_cc)^-1`` per rail with k_H linearised at the static loads.
+RK4 (the default): Exudyn's RK44 evaluates the vehicle's forces at each stage; the callback first sets
+up the track's stage state (the committed state advanced along the previous stage's rates), evaluates
+the contact forces (Hertz with loss of contact) and the pads' Berg friction there, explicitly, and then
+the track's stage accelerations. The step's result (Exudyn's end-of-step evaluation) is the track's RK4
+combination; the post-step commits every history. The next step's first stage is the same state and
+reuses that evaluation.
 
-The result equals the monolithic engine's (`CoupledForces`) up to the Newton tolerances: the track part
-is solved exactly in each step instead of iteratively.
+Generalized-alpha: per step, the track's free response y_free (its state advanced with no new contact or
+pad-friction load) and its constant one-step compliance H give the rail displacements at the contacts
+and pad means as ``y_free + H g`` for any loads g. Each Exudyn force callback, at a trial vehicle state,
+solves the contact forces and the pads' friction through H (`cvts_mbs.solvers.kernels.solve_contacts`):
+the coupling is implicit, as in the monolithic engine where every coordinate is in one Newton iteration.
+The accepted step's loads then finish the track step (post-step). The vehicle's Jacobian handed to
+Exudyn contains the contacts through H: ``K_c = (k_H^-1 + H_cc)^-1`` per rail with k_H linearised at the
+static loads.
+
+Either way the result is the monolithic engine's (`CoupledForces`, every coordinate in Exudyn) with the
+same integrator: the same discrete equations, the track part solved exactly in each step instead of in
+Exudyn's Newton iteration (tests/test_cosim.py: 0.1 N).
 """
 
 import numpy as np
@@ -46,8 +55,9 @@ class CosimForces:
     """Vehicle-side forces of the co-simulation and the track substructure beside them.
 
     Parameters as `CoupledForces`, plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
-    vehicle's integrator). Call with the vehicle-side state (q, v, t) for the generalized forces on the
-    vehicle's coordinates; `accept` once per accepted step.
+    vehicle's integrator) and ``integrator`` ("rk4" or "generalized-alpha", the vehicle's). Call with the
+    vehicle-side state (q, v, t) for the generalized forces on the vehicle's coordinates; `accept` once per
+    accepted step.
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
@@ -60,7 +70,6 @@ class CosimForces:
         self.step_s = side.step_s
         self.committed_steps = 0
         law = contact_law(model, q0, contact)
-        contacts = model.groups["contacts"]
         if isinstance(law, LinearisedContact):
             self._contact = (1, law.static_load, law.stiffness, law.static_approach_m)
         else:
@@ -132,7 +141,7 @@ class CosimForces:
                                     friction_force)
 
     def _stage_forces(self, q, v, t, fraction):
-        """RK4 stage (`TrackSubstructure.stage_state`): the track's stage state, the contact forces and pad
+        """RK4 stage (`TrackSubstructure.stage`): the track's stage state, the contact forces and pad
         friction at it (explicit), the vehicle's forces and the track's stage accelerations."""
         stage = self._stage
         if stage > 4 or abs(fraction - (TrackSubstructure.RK4_STEP + (1.0,))[stage]) > 1e-6:

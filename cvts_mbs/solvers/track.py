@@ -1,5 +1,6 @@
 """The track as a substructure of the co-simulation: both rails on their pads, with the end dampers,
-stepped by generalized-alpha in lockstep with the Exudyn vehicle (paper Eq. 13-25 for the rails).
+stepped in lockstep with the Exudyn vehicle (paper Eq. 13-25 for the rails), by the classical RK4 stages
+(`stage`, `stage_rates`, `accept_stages`) or by generalized-alpha (`predict`, `accept`).
 
 Per rail (both share one basis, so one set of matrices acts on the (2, n_r) coordinates)::
 
@@ -12,6 +13,10 @@ loads g = [-p; f] (contact forces p, pad friction f). The Zener law is linear an
 pad node, so its generalized force is Z(-G q) = -V L Z(V^T q) with G = V L V^T: one FD element per
 significant direction of G (eigenvalues above `PAD_RANK_TOLERANCE` of the largest; exactly the number
 of pads for point support).
+
+RK4: each stage state is the committed one advanced along the previous stage's rates; its rates are the
+equation above with the loads g of the stage (`cvts_mbs.solvers.kernels.track_stage`, `track_rates`).
+The rows R could move from step to step (moving contacts) at no extra cost.
 
 Generalized-alpha makes the step linear in the new accelerations with the iteration matrix
 ``M_eff = I + h gamma r C + h^2 beta r K``. G is block diagonal after a permutation of the modes (pads
