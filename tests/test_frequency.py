@@ -8,7 +8,7 @@ import scipy.sparse as sp
 
 from cvts_mbs.excitation import german_high_speed_spectrum
 from cvts_mbs.model import build_model, load_scenario, static_equilibrium, static_stiffness_matrix
-from cvts_mbs.solvers.frequency import solve_frequency
+from cvts_mbs.solvers.frequency import RailReceptance, integrator_symbols, solve_frequency
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +102,84 @@ def test_psd_is_frf_squared_times_input(small_model):
     result = solve_frequency(small_model, freq, SPECTRUM, friction=False)
     s_r = SPECTRUM.psd_temporal_hz(freq, small_model.scenario.speed_m_s)
     np.testing.assert_allclose(result.psd["bogie_acc"], np.abs(result.frf["bogie_acc"]) ** 2 * s_r[:, None], rtol=1e-14)
+
+
+def dense_outputs(model, freq_hz, symbols, laws, wheel_inputs):
+    """Every `solve_frequency` output (n_f, k) from one dense solve of the whole assembled system per
+    frequency, A = K + s1 C + s2 M + sum_g rows^T diag(k_g) rows over all groups (end dampers
+    included, pad nodes with their share of the whole-pad law), rhs = -rows_c^T k_h r: no
+    substructuring, blocks, Woodbury or compiled kernels. ``laws(name, i)`` the complex stiffness of
+    the primary elements (8,) or of a whole pad (1,) at frequency i."""
+    groups = model.groups
+    k_h = groups["contacts"].element.linear_stiffness(groups["contacts"].static_force)
+    pads = groups["pads"]
+    mean = sp.csr_matrix((pads.shares, (pads.owners, np.arange(pads.n_elements))))     # pad-mean rows
+    out = {}
+    for i, (s1, s2, r) in enumerate(zip(*symbols, wheel_inputs)):
+        k = {name: g.stiffness + s1 * g.damping for name, g in groups.items() if g.element is None}
+        k |= {"primary": laws("primary", i), "pads": pads.shares * laws("pads", i), "contacts": k_h}
+        a = (model.stiffness.toarray() + s1 * model.damping.toarray() + s2 * np.diag(model.mass)
+             + sum(g.rows.T.toarray() @ (k[name][:, None] * g.rows.toarray()) for name, g in groups.items()))
+        q = np.linalg.solve(a, -(groups["contacts"].rows.T @ (k_h * r)))
+        values = {"wheel_rail_force": k_h * (groups["contacts"].rows @ q + r),
+                  "primary_force": k["primary"] * (groups["primary"].rows @ q),
+                  "pad_force": laws("pads", i) * (mean @ (pads.rows @ q)),
+                  "rail_acc": s2 * (model.outputs["rail_contact"] @ q)}
+        values |= {f"{name}_acc": s2 * (rows @ q) for name, rows in model.outputs.items() if name != "rail_contact"}
+        for name, value in values.items():
+            out.setdefault(name, []).append(value)
+    return {name: np.array(value) for name, value in out.items()}
+
+
+@pytest.mark.parametrize("options", [{"friction": False}, {"friction": True},
+                                     {"friction": True, "dt": 2e-5, "spectral_radius": 0.8, "scheme": "bdf2"}],
+                         ids=["linear", "friction", "time-stepper symbols"])
+def test_all_outputs_equal_dense_solve(small_model, options):
+    """The fast path (rail blocks by the compiled elimination, end dampers by Woodbury, vehicle by
+    block elimination, contact forces from T and R) gives every output of the dense direct solve to
+    1e-10 of each channel's largest |FRF|, with the friction linearised at the amplitudes it returns."""
+    freq = np.array([3.0, 64.0, 190.0, 1000.0, 2300.0])
+    result = solve_frequency(small_model, freq, SPECTRUM, **options)
+    dt, scheme = options.get("dt"), options.get("scheme", "gl")
+    symbols = (integrator_symbols(freq, dt, options["spectral_radius"]) if dt else (2j * np.pi * freq, -(2 * np.pi * freq) ** 2))
+    laws = {"primary": small_model.groups["primary"].element, "pads": small_model.scenario.track.pad}
+    amplitude = result.friction_amplitude_m
+
+    def law(name, i):
+        element, f = laws[name], freq[i:i + 1]
+        if options["friction"] and element.friction:
+            return element.complex_stiffness(f, np.asarray(amplitude[name]), dt=dt, scheme=scheme)[0]
+        return element.zener.complex_stiffness(f, dt=dt, scheme=scheme)[0]
+
+    phase = np.exp(-2j * np.pi * freq[:, None] * small_model.wheel_lags_m / small_model.scenario.speed_m_s)
+    reference = dense_outputs(small_model, freq, symbols, law, np.repeat(phase, 2, axis=1))
+    assert set(reference) == set(result.frf)
+    for name, expected in reference.items():
+        scale = np.abs(expected).max(axis=0)
+        np.testing.assert_array_less(np.abs(result.frf[name] - expected).max(axis=0), 1e-10 * scale, err_msg=name)
+
+
+def test_rail_receptance_equals_dense_rail_solve(small_model):
+    """`RailReceptance` against one dense solve per frequency of the whole rail's dynamic stiffness
+    A = diag(omega_r^2 + s2 + 2 zeta omega_r s1) + k_pad G + Phi_d^T diag(z) Phi_d, to 1e-10 of each
+    channel's largest receptance, with integrator symbols. The point elements repeat a damper's row,
+    so each block has fewer element directions than elements (the dropped-rank path)."""
+    rail, pads = small_model.blocks["rail_0"], small_model.groups["pads"]
+    n_nodes = pads.n_elements // 2
+    shapes, shares = -pads.rows[:n_nodes, rail].toarray(), pads.shares[:n_nodes]
+    end = small_model.groups["end_dampers"].n_elements // 2 - 1
+    elements = -small_model.groups["end_dampers"].rows[[0, 0, end], rail].toarray()
+    loads = small_model.groups["contacts"].rows[0::2, rail].toarray()
+    observe = np.vstack([loads, shapes[::7]])
+    omega_r, zeta = small_model.rail.omega_rad_s, 0.02
+    freq = np.array([2.0, 80.0, 700.0, 2400.0])
+    s1, s2 = integrator_symbols(freq, 2e-5, 0.8)
+    k_pad = small_model.scenario.track.pad.zener.complex_stiffness(freq)[:, 0]
+    z = np.array([1e6, 0.0, 5e5]) + s1[:, None] * np.array([2e4, 1e4, 3e4])
+    result = RailReceptance(omega_r, zeta, shapes, shares, loads, observe, elements)(2 * np.pi * freq, k_pad, z, (s1, s2))
+    coupling = shapes.T @ (shares[:, None] * shapes)
+    reference = np.array([observe @ np.linalg.solve(np.diag(omega_r**2 + s2[i] + 2 * zeta * omega_r * s1[i])
+                                                     + k_pad[i] * coupling + elements.T @ (z[i, :, None] * elements), loads.T)
+                          for i in range(freq.size)])
+    scale = np.abs(reference).max(axis=0)
+    np.testing.assert_array_less(np.abs(result - reference).max(axis=0), 1e-10 * scale)

@@ -12,20 +12,26 @@ wheelsets) and the rails. Each rail on its pads has the dynamic stiffness
 with the pad-node shares W, since all pad nodes carry the same law scaled by their share. With pads
 filling a pinned rail periodically, G couples a mode of axial order n only to orders +-n + 2 P m
 (P pads): A is block diagonal after a permutation of the modes; the blocks are found from the
-sparsity of G and solved batched over frequency; the end dampers (few points) are a low-rank
-update (Woodbury). The rail receptances at the contacts then close
-the small vehicle-side system with the contact springs (Schur complement on the contact forces).
+sparsity of G and solved for all frequencies by a compiled elimination (`_solve_block`); the end
+dampers (few points) are a low-rank update (Woodbury) in the few element-shape directions each
+block has (`RailReceptance`). The vehicle on its Hertz springs (rail side fixed) is solved by block
+elimination of the wheelsets (`_Vehicle`); its contact dynamic stiffness T and the rails' contact
+receptance R then give the contact forces, (I + R T) e = r, p = T e. The parts that depend neither
+on frequency nor on friction are built once per model (`_substructures`); in the friction
+iteration a rail or vehicle solve is redone only when its stiffness changed.
 
 PSDs are one-sided per Hz, S_y(f) = |H_y(f)|^2 S_r(f), with S_r the one-sided irregularity PSD in
 m^2/Hz at the running speed (`cvts_mbs.excitation.spectra`).
 """
 
 import dataclasses
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit, prange
+from numba import njit
 from scipy.sparse.csgraph import connected_components
 
 from .. import checks
@@ -35,6 +41,10 @@ from ..errors import InputError, SolverError
 COUPLING_TOLERANCE = 1e-10
 #: Complex entries of the modal responses of one batch of frequencies (memory cap, ~16 bytes each).
 BATCH_ENTRIES = 4_000_000
+#: Threads solving batches of frequencies at once in `RailReceptance` (the compiled kernels and numpy
+#: release the GIL): the usable cores. With one BLAS thread, as the CLI, tests and benchmarks set it,
+#: the cores are not oversubscribed.
+THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 #: Singular values of a block's element shapes below this fraction of the largest are dropped (round-off).
 SHAPE_RANK_TOLERANCE = 1e-12
 #: Relative change of the friction amplitudes that ends the fixed-point iteration.
@@ -86,9 +96,10 @@ class RailReceptance:
     ``A^-1 = A0^-1 - A0^-1 Phi_d^T (I + Z Phi_d A0^-1 Phi_d^T)^-1 Z Phi_d A0^-1``.
 
     Per block b of modes the element shapes have few independent rows, ``Phi_d[:, b] = Q_b R_b`` (SVD;
-    singular values below `SHAPE_RANK_TOLERANCE` of the largest are round-off and dropped): a block is
-    solved for the n_c loads and the r_b rows of R_b only (`_solve_block`, all frequencies at once), and
-    the Woodbury correction is applied to the modal load responses before they are observed.
+    singular values below `SHAPE_RANK_TOLERANCE` of the largest are round-off and dropped; 4 of 40 on
+    the solid rail): a block is solved for the n_c loads and the r_b rows of R_b only (`_solve_block`,
+    all frequencies at once), ``Phi_d A0^-1 Phi_d^T = sum_b Q_b (R_b A_b^-1 R_b^T) Q_b^T``, and the
+    Woodbury correction is applied to the modal load responses before they are observed.
 
     Parameters
     ----------
@@ -129,14 +140,21 @@ class RailReceptance:
         """
         s1, s2 = (1j * omega, -omega**2) if symbols is None else symbols
         s1, s2 = (np.ascontiguousarray(x, dtype=complex) for x in (s1, s2))
-        pad_stiffness = np.asarray(pad_stiffness, dtype=complex).reshape(-1, 1)
+        pad_stiffness = np.ascontiguousarray(pad_stiffness, dtype=complex).reshape(-1, 1)
         z = None if element_stiffness is None else np.asarray(element_stiffness, dtype=complex)
-        n_r = self._observe.shape[1]
         out = np.empty((omega.size, self._observe.shape[0], self.n_loads), dtype=complex)
-        chunk = max(1, BATCH_ENTRIES // (n_r * max(part[2].shape[1] for part in self._parts)))
-        for start in range(0, omega.size, chunk):
-            part = slice(start, start + chunk)
-            out[part] = self._solve_chunk(s1[part], s2[part], pad_stiffness[part], None if z is None else z[part])
+        chunk = max(1, BATCH_ENTRIES // (self._observe.shape[1] * max(part[2].shape[1] for part in self._parts)))
+        n_batches = max(-(-omega.size // chunk), min(THREADS, omega.size))
+        bounds = np.linspace(0, omega.size, n_batches + 1).astype(int)
+
+        def solve(lo, hi):
+            out[lo:hi] = self._solve_chunk(s1[lo:hi], s2[lo:hi], pad_stiffness[lo:hi], None if z is None else z[lo:hi])
+
+        if n_batches == 1:
+            solve(0, omega.size)
+        else:
+            with ThreadPoolExecutor(min(THREADS, n_batches)) as pool:
+                list(pool.map(solve, bounds[:-1], bounds[1:]))
         return out
 
     def _solve_chunk(self, s1, s2, pad_stiffness, z):
@@ -148,8 +166,8 @@ class RailReceptance:
             _solve_block(diagonal, coupling, s1, s2, pad_stiffness, loads, x)
             solved.append(x)
         modal = np.concatenate([x[..., :n_c] for x in solved])          # A0^-1 L^T
-        if z is not None and z.shape[1]:
-            n_d, ranks = z.shape[1], self._ranks
+        n_d, ranks = self._basis.shape[0], self._ranks
+        if n_d:
             # [Phi_d A0^-1 L^T | Phi_d A0^-1 Phi_d^T] = sum_b Q_b [R_b x_L | R_b x_R Q_b^T]
             stacked = np.empty((ranks[-1], s1.size, n_c + n_d), dtype=complex)
             for lo, hi, (*_, loads), x in zip(ranks[:-1], ranks[1:], self._parts, solved):
@@ -179,7 +197,7 @@ def _real_left_product(real, stack):
 SOLVE_TILE = 32
 
 
-@njit(cache=True, fastmath=True, parallel=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _solve_block(diagonal, couplings, s1, s2, weights, loads, out):
     """out (m, n_f, c) = A^-1 loads at each frequency for ``A = diag(diagonal[0] + s1 diagonal[1] +
     s2 diagonal[2]) + sum_g weights[:, g] couplings[g]``: Gaussian elimination with partial pivoting
@@ -191,11 +209,10 @@ def _solve_block(diagonal, couplings, s1, s2, weights, loads, out):
     (n_f, n_g) N/m (complex)."""
     m, c, n_f = loads.shape[0], loads.shape[1], s1.size
     n = m + c
-    for tile_index in prange((n_f + SOLVE_TILE - 1) // SOLVE_TILE):     # tiles in parallel
-        start = tile_index * SOLVE_TILE
+    re = np.empty((m, n, SOLVE_TILE))
+    im = np.empty((m, n, SOLVE_TILE))
+    for start in range(0, n_f, SOLVE_TILE):
         tile = min(SOLVE_TILE, n_f - start)
-        re = np.empty((m, n, SOLVE_TILE))
-        im = np.empty((m, n, SOLVE_TILE))
         for i in range(m):                                           # [A | loads]
             for j in range(m):
                 for t in range(tile):
@@ -253,7 +270,7 @@ def _solve_block(diagonal, couplings, s1, s2, weights, loads, out):
                     out[i, start + t, j] = complex(re[i, m + j, t], im[i, m + j, t])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _subtract_products(modal, solved, weights):
     """modal[:, f] -= solved[:, f, n_c:] @ weights[:, f] in place: modal (m, n_f, n_c), solved (m, n_f,
     n_c + r), weights (r, n_f, n_c)."""
@@ -291,7 +308,7 @@ def integrator_symbols(freq_hz, step_s, spectral_radius):
     return g * (z - 1) / (h * denominator), (z - 1) ** 2 / (h**2 * p * denominator)
 
 
-#: Vehicle outputs (`CoupledModel.outputs`) observed by the frequency solver, in `_Vehicle.observe` order.
+#: Vehicle outputs (`CoupledModel.outputs`) observed by the frequency solver.
 VEHICLE_OUTPUTS = ("car_body", "bogie", "wheelset")
 #: The vehicle's spring groups, in `_Vehicle.rows` order (4 secondary, 8 primary, 8 contacts).
 SPRINGS = ("secondary", "primary", "contacts")
@@ -310,42 +327,46 @@ class _Vehicle:
 
     def __init__(self, model):
         index = np.arange(model.blocks["wheelset_3"].stop)
-        dense = lambda rows: rows[:, index].toarray()                                   # noqa: E731
+
+        def dense(rows):
+            return rows[:, index].toarray()
+
         groups, self.n_q = model.groups, index.size
         self.rows = np.vstack([dense(groups[name].rows) for name in SPRINGS])         # (n_e, n_q)
         stiffness, damping = dense(model.stiffness[index]), dense(model.damping[index])
         contacts = dense(groups["contacts"].rows)
         self.loads = contacts.T                                     # unit forces at the 8 contacts
-        #: observed rows: contact displacements (8), primary deflections (8), car body (1), bogies (2), wheelsets (8)
-        self.observe = np.vstack([contacts, dense(groups["primary"].rows)]
-                                 + [dense(model.outputs[name]) for name in VEHICLE_OUTPUTS])
+        observed = {"contacts": contacts, "primary": dense(groups["primary"].rows)}
+        observed |= {name: dense(model.outputs[name]) for name in VEHICLE_OUTPUTS}
+        self.observe = np.vstack(list(observed.values()))           # displacements, deflections, outputs
+        bounds = np.cumsum([0] + [rows.shape[0] for rows in observed.values()])
+        self.slices = {name: slice(lo, hi) for name, lo, hi in zip(observed, bounds[:-1], bounds[1:])}
         blocks = [model.blocks[f"wheelset_{j}"] for j in range(4)]                  # slices of index
         self.border = np.setdiff1d(index, np.concatenate([index[w] for w in blocks]))
         border = np.ix_(self.border, self.border)
         self.border_matrices = np.stack([stiffness[border], damping[border], np.diag(model.mass[self.border])])
+        structural = np.abs(stiffness) + np.abs(damping)
+        np.fill_diagonal(structural, 0.0)
+        meets = np.abs(self.rows).T @ np.abs(self.rows)                   # coordinates sharing a spring
         self.wheelsets = []
         for w in blocks:
-            springs = np.flatnonzero(self.rows[:, w].any(axis=1))
-            others = np.setdiff1d(index, np.concatenate([index[w], self.border]))
-            block = (w, w)
-            if (np.any(self.rows[np.ix_(springs, others)]) or np.any(stiffness[w][:, others]) or np.any(damping[w][:, others])
-                    or np.any(stiffness[w][:, self.border]) or np.any(damping[w][:, self.border])
-                    or np.count_nonzero(stiffness[block] - np.diag(np.diag(stiffness[block])))
-                    or np.count_nonzero(damping[block] - np.diag(np.diag(damping[block])))):
+            others = np.setdiff1d(index, np.concatenate([index[w], self.border]))     # the other wheelsets
+            if structural[w].any() or meets[w][:, others].any():
                 raise SolverError("frequency solver: a wheelset block is not modal or meets more than its springs")
+            springs = np.flatnonzero(self.rows[:, w].any(axis=1))
             bridges = springs[self.rows[np.ix_(springs, self.border)].any(axis=1)]
             loaded = np.flatnonzero(self.loads[w].any(axis=0))
             shapes = self.rows[springs][:, w]
             self.wheelsets.append(_WheelsetBlock(
                 w, springs, bridges, loaded,
-                np.stack([np.diag(stiffness[block]), np.diag(damping[block]), model.mass[index][w]]),
+                np.stack([np.diag(stiffness[w, w]), np.diag(damping[w, w]), model.mass[index][w]]),
                 shapes[:, :, None] * shapes[:, None, :],
-                np.hstack([self.rows[bridges][:, w].T, self.loads[w][:, loaded]])))
+                np.ascontiguousarray(np.hstack([self.rows[bridges][:, w].T, self.loads[w][:, loaded]]))))
 
     def compliance(self, s1, s2, k_springs):
-        """(n_f, 27, 8), m/N: the `observe` rows of ``A_g^-1 rows_c^T`` (response to a unit force at
-        each contact). s1, s2 (n_f,) velocity and acceleration symbols; k_springs (n_f, n_e) the
-        springs' stiffnesses in `SPRINGS` order, N/m."""
+        """(n_f, n_observed, 8), m/N: the `observe` rows (named by `slices`) of ``A_g^-1 rows_c^T``, the
+        response to a unit force at each contact. s1, s2 (n_f,) velocity and acceleration symbols;
+        k_springs (n_f, n_e) the springs' stiffnesses in `SPRINGS` order, N/m."""
         n_f, border = s1.size, self.border
         stiffness, damping, mass = self.border_matrices
         rows_b = self.rows[:, border]
@@ -493,12 +514,13 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
     omega = 2 * np.pi * freq
     if spectral_radius is not None and dt is None:
         raise InputError("spectral_radius: needs dt (the time step of the integrator)")
-    symbols = (1j * omega, -omega**2) if spectral_radius is None else integrator_symbols(freq, dt, spectral_radius)
+    symbols = (1j * omega, -omega**2 + 0j) if spectral_radius is None else integrator_symbols(freq, dt, spectral_radius)
     s1, s2 = symbols
     groups = model.groups
     if groups["contacts"].static_force is None:
         raise SolverError("frequency solver: compute the static equilibrium first (static_equilibrium)")
     parts = _substructures(model)
+    rows = parts.vehicle.slices
     n_pads = model.scenario.track.n_pads
     dampers = groups["end_dampers"]
     n_dampers = dampers.n_elements // 2
@@ -528,19 +550,20 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
                 r_contact[:, side::2, side::2] = rec[:, :4]
         if k_prim is None or not np.array_equal(new_prim, k_prim):
             k_prim = new_prim
-            compliance = parts.vehicle.compliance(
-                s1, s2, np.hstack([k_sec, k_prim, np.broadcast_to(k_hertz, k_prim.shape)]))   # (n_f, 27, 8)
-            # contact dynamic stiffness of the vehicle on its Hertz springs, per unit rail-side displacement
-            t = k_hertz[:, None] * (np.eye(8) - compliance[:, :8] * k_hertz)
-        # contact forces p = T e with the rail-side input e = r - R p
+            springs = np.hstack([k_sec, k_prim, np.broadcast_to(k_hertz, k_prim.shape)])   # `SPRINGS` order
+            compliance = parts.vehicle.compliance(s1, s2, springs)
+            # contact dynamic stiffness of the vehicle on its Hertz springs per unit rail-side displacement:
+            # T = K_h - K_h Phi K_h, Phi the contact rows of the compliance
+            t = k_hertz[:, None] * (np.eye(8) - compliance[:, rows["contacts"]] * k_hertz)
+        # contact forces p = T e, e = r - R p the irregularity less the rail displacement at the contacts
         e = np.linalg.solve(np.eye(8) + r_contact @ t, r_unit[..., None])
         force = (t @ e)[..., 0]                                       # contact forces p (8)
-        v_rows = -(compliance @ (k_hertz[:, None] * e))[..., 0]       # `_Vehicle.observe` rows
+        vehicle = -(compliance @ (k_hertz[:, None] * e))[..., 0]      # `_Vehicle.observe` rows
         rail_obs = -(rec @ force[:, 0::2, None])[..., 0]              # rail 0 observation displacements
         rail_obs_left = -(rec @ force[:, 1::2, None])[..., 0]         # rail 1
         if not iterate:
             break
-        new = {"primary": _amplitude(v_rows[:, 8:16], s_r, freq),
+        new = {"primary": _amplitude(vehicle[:, rows["primary"]], s_r, freq),
                "pads": float(np.max(_amplitude(rail_obs[:, -n_pads:], s_r, freq)))}
         change = max(np.max(np.abs(new["primary"] / amplitudes["primary"] - 1)), abs(new["pads"] / amplitudes["pads"] - 1))
         amplitudes = new
@@ -551,13 +574,13 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
 
     acc = s2[:, None]
     frf = {
-        "bogie_acc": acc * v_rows[:, 17:19],
-        "car_body_acc": acc * v_rows[:, 16:17],
-        "wheelset_acc": acc * v_rows[:, 19:27],
+        "bogie_acc": acc * vehicle[:, rows["bogie"]],
+        "car_body_acc": acc * vehicle[:, rows["car_body"]],
+        "wheelset_acc": acc * vehicle[:, rows["wheelset"]],
         "rail_acc": acc * np.stack([rail_obs[:, :4], rail_obs_left[:, :4]], axis=2).reshape(-1, 8),
         "wheel_rail_force": force,
         "pad_force": k_pad[:, None] * -np.concatenate([rail_obs[:, -n_pads:], rail_obs_left[:, -n_pads:]], axis=1),
-        "primary_force": k_prim * v_rows[:, 8:16],
+        "primary_force": k_prim * vehicle[:, rows["primary"]],
     }
     for k, name in enumerate(parts.rail_names):
         frf[f"{name}_acc"] = acc * rail_obs[:, 4 + k: 5 + k]
