@@ -5,9 +5,10 @@ Refined scenario by default (two solid rails with their full mode sets, surface 
 wheelsets), German low-disturbance irregularity (seeded), Berg friction on, nonlinear Hertz. Engines:
 
 * ``default``: `simulate` with its defaults (engine, integrator, FD scheme; the step ``--step``, default
-  the package's default step);
-* ``exudyn-monolithic``: every coordinate in Exudyn (`CoupledForces`), generalized-alpha with GL at
-  h = 1e-5 s (the engine and configuration the package had before the co-simulation);
+  the package's default step; ``--integrator`` and ``--fd-scheme`` measure the default engine's others);
+* ``exudyn-monolithic``: the same configuration with every coordinate in Exudyn (`CoupledForces`, the
+  engine the package had before the co-simulation): the same discrete equations, so the two histories
+  must agree (the largest wheel-rail force difference is reported);
 * ``numpy``: the baseline, the same equations (`CoupledForces`, the same recorder) integrated with the
   same generalized-alpha scheme (Arnold-Bruels form, rho_inf 0.9) and modified Newton iteration (diagonal
   iteration matrix) in a plain numpy loop written for this benchmark, at h = 1e-5 s with GL.
@@ -18,7 +19,7 @@ round listed) and the speed-up of the default engine over the numpy loop as the 
 ratios.
 
     python benchmarks/time_domain.py [--rail solid|beam] [--support surface|point] [--duration S]
-        [--step S] [--repeats N] [--json PATH]
+        [--step S] [--integrator rk4|generalized-alpha] [--fd-scheme bdf2|gl] [--repeats N] [--json PATH]
 
 Writes benchmarks/output/time_domain_<rail>_<support>.json (and ``--json``), with at least
 ``default_wall_s_per_simulated_s``, ``numpy_wall_s_per_simulated_s`` and ``speedup_vs_numpy``.
@@ -102,14 +103,16 @@ def run_numpy(model, state, inputs, n_steps):
     return recorder.wall_s_per_step(), recorder.result("completed", {})
 
 
-def run(model, state, profile, duration, engine, step):
-    """(wall s per step, result) of one engine over ``duration`` s (`ENGINES`)."""
+def run(model, state, profile, duration, engine, step, configuration):
+    """(wall s per step, result) of one engine over ``duration`` s (`ENGINES`); ``configuration`` the
+    default engine's integrator and FD scheme (None: the package's defaults)."""
     if engine == "numpy":
         n_steps = int(round(duration / STEP))
         inputs = td.contact_inputs(model, td.input_times(STEP, n_steps), profile)
         return run_numpy(model, state, inputs, n_steps)
-    options = {"engine": "exudyn-monolithic", "step_s": STEP, "scheme": "gl"} if engine == "exudyn-monolithic" \
-        else {"step_s": step}
+    options = {"step_s": step, **configuration}
+    if engine == "exudyn-monolithic":
+        options["engine"] = engine
     result = td.simulate(model, duration, profile=profile, progress=False, **options)
     if result.status != "completed":
         raise RuntimeError(f"{engine}: {result.status}")
@@ -122,9 +125,15 @@ def main(argv=None):
     parser.add_argument("--support", default="surface", choices=("surface", "point"))
     parser.add_argument("--duration", type=float, default=0.01, help="simulated time per run, s")
     parser.add_argument("--step", type=float, default=td.DEFAULT_STEP_S, help="time step of the default engine, s")
+    parser.add_argument("--integrator", choices=tuple(td.INPUT_SAMPLES_PER_STEP),
+                        help="integrator of the default engine (default: the package's)")
+    parser.add_argument("--fd-scheme", choices=("gl", "bdf2"), help="FD scheme of the default engine (default: the "
+                        "package's)")
     parser.add_argument("--repeats", type=int, default=3, help="interleaved rounds of the engines")
     parser.add_argument("--json", dest="json_path", help="also write the summary here")
     args = parser.parse_args(argv)
+    configuration = {key: value for key, value in (("integrator", args.integrator), ("scheme", args.fd_scheme))
+                     if value is not None}
     scenario = load_scenario("refined_300kmh", rail_model=args.rail, support=args.support)
     model = build_model(scenario)
     state = static_equilibrium(model)
@@ -132,8 +141,8 @@ def main(argv=None):
     rounds = {engine: [] for engine in ENGINES}
     for _ in range(args.repeats):   # interleaved: a slow spell of the machine hits every engine
         for engine in ENGINES:
-            per_step, result = run(model, state, profile, args.duration, engine, args.step)
-            step = args.step if engine == "default" else STEP
+            per_step, result = run(model, state, profile, args.duration, engine, args.step, configuration)
+            step = STEP if engine == "numpy" else args.step
             rounds[engine].append({"wall_s_per_simulated_s": per_step / step, "us_per_step": 1e6 * per_step,
                                    "result": result})
             print(f"{engine:18s}: {1e6 * per_step:8.0f} us/step (h = {step:g} s), {per_step / step:7.1f} wall s per "
@@ -146,7 +155,7 @@ def main(argv=None):
         results[engine] = {"wall_s_per_simulated_s": best["wall_s_per_simulated_s"], "us_per_step": best["us_per_step"],
                            "wall_s_per_simulated_s_rounds": [r["wall_s_per_simulated_s"] for r in runs]}
     default = rounds["default"][-1]["result"].metadata
-    numpy_force = rounds["numpy"][-1]["result"].force["wheel_rail"]
+    default_force = rounds["default"][-1]["result"].force["wheel_rail"]
     monolithic_force = rounds["exudyn-monolithic"][-1]["result"].force["wheel_rail"]
     summary = {
         "scenario": scenario.name, "rail": args.rail, "support": args.support, "duration_s": args.duration,
@@ -158,14 +167,18 @@ def main(argv=None):
         "numpy_wall_s_per_simulated_s": results["numpy"]["wall_s_per_simulated_s"],
         "monolithic_wall_s_per_simulated_s": results["exudyn-monolithic"]["wall_s_per_simulated_s"],
         "speedup_vs_numpy": float(np.median(ratios)), "speedup_rounds": ratios, "engines": results,
-        "max_wheel_rail_force_difference_monolithic_numpy_N": float(np.max(np.abs(monolithic_force - numpy_force))),
+        "max_wheel_rail_force_difference_default_monolithic_N": float(np.max(np.abs(monolithic_force - default_force))),
+        "dynamic_wheel_rail_force_swing_N": float(np.ptp(default_force)),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                    f"load {os.getloadavg()[0]:.1f}",
     }
+    print(f"default against monolithic: max |dF| {summary['max_wheel_rail_force_difference_default_monolithic_N']:.3g} N "
+          f"of a {summary['dynamic_wheel_rail_force_swing_N']:.3g} N swing")
     print(f"default {summary['default_wall_s_per_simulated_s']:.1f} s/s, numpy loop "
           f"{summary['numpy_wall_s_per_simulated_s']:.1f} s/s: speed-up {summary['speedup_vs_numpy']:.2f} "
           f"(median of {args.repeats} rounds: {', '.join(f'{r:.2f}' for r in ratios)})")
-    out = Path(__file__).resolve().parent / "output" / f"time_domain_{args.rail}_{args.support}.json"
+    suffix = "".join(f"_{value}" for value in configuration.values())
+    out = Path(__file__).resolve().parent / "output" / f"time_domain_{args.rail}_{args.support}{suffix}.json"
     write_json(out, summary)
     if args.json_path:
         write_json(args.json_path, summary)
