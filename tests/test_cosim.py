@@ -176,14 +176,16 @@ def model_pads(model):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("fixture", ["beam_point", "solid_surface"])
-def test_cosim_equals_the_monolithic_engine_under_the_german_spectrum(fixture, request):
+@pytest.mark.parametrize("integrator, scheme", [("rk4", "bdf2"), ("generalized-alpha", "gl")])
+def test_cosim_equals_the_monolithic_engine_under_the_german_spectrum(fixture, integrator, scheme, request):
     """0.02 s under the German spectrum (faded in over 0.01 s), Berg friction on, nonlinear Hertz: wheel-rail
-    forces within 0.1 N, rail and wheel displacements within 1e-9 m (the track part is solved exactly per
-    step instead of iteratively; both Newton iterations converge far below that)."""
+    forces within 0.1 N, rail and wheel displacements within 1e-9 m, for the default RK4 + BDF2 and for
+    generalized-alpha + GL (the track part is solved exactly per step instead of iteratively; both Newton
+    iterations converge far below that)."""
     model = request.getfixturevalue(fixture)
     profile = random_profile(model, 0.02, seed=1)
     runs = [simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT,
-                     engine=engine) for engine in ("cosim", "exudyn-monolithic")]
+                     integrator=integrator, scheme=scheme, engine=engine) for engine in ("cosim", "exudyn-monolithic")]
     assert all(run.status == "completed" for run in runs)
     cosim, monolithic = runs
     swing = np.ptp(monolithic.force["wheel_rail"])
@@ -201,6 +203,7 @@ def test_wheel_flat_impact_on_the_cosim_engine(beam_point):
     flat = FreshWheelFlat(length_m=0.05, wheel_radius_m=0.4575, start_m=0.2)
     runs = [simulate(beam_point, 0.012, STEP, defects=[(flat, (0, 1))], friction=False, progress=False,
                      newton_tolerances=TIGHT, engine=engine) for engine in ("cosim", "exudyn-monolithic")]
+    assert runs[0].metadata["integrator"] == "rk4"
     cosim, monolithic = runs
     assert cosim.status == "completed"
     force = cosim.force["wheel_rail"]
@@ -208,21 +211,6 @@ def test_wheel_flat_impact_on_the_cosim_engine(beam_point):
     assert force.max() > 1.5 * static
     assert cosim.contact_lost.any() and np.all(force[cosim.contact_lost] == 0.0)
     np.testing.assert_allclose(force, monolithic.force["wheel_rail"], rtol=0, atol=0.1)
-
-
-@pytest.mark.slow
-def test_rk4_cosim_equals_the_monolithic_rk4(beam_point):
-    """RK4 with BDF2: the track's stages in lockstep with Exudyn's RK44 give the monolithic RK4 run (every
-    coordinate in Exudyn's stages) to 0.1 N under the German spectrum with friction."""
-    profile = random_profile(beam_point, 0.02, seed=2)
-    cosim, monolithic = (simulate(beam_point, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01,
-                                  integrator="rk4", scheme="bdf2", engine=engine)
-                         for engine in ("cosim", "exudyn-monolithic"))
-    assert cosim.status == monolithic.status == "completed"
-    assert np.ptp(monolithic.force["wheel_rail"]) > 1e3
-    np.testing.assert_allclose(cosim.force["wheel_rail"], monolithic.force["wheel_rail"], rtol=0, atol=0.1)
-    np.testing.assert_allclose(cosim.acceleration["rail_contact"], monolithic.acceleration["rail_contact"],
-                               rtol=0, atol=1e-6 * np.max(np.abs(monolithic.acceleration["rail_contact"])))
 
 
 def test_compiled_kernels_are_cached_for_a_fresh_process(tmp_path):

@@ -150,6 +150,24 @@ def rows_load(rows, weights, out, scale):
 
 
 @njit(cache=True, fastmath=True)
+def subtract_linear_forces(q, v, modal_c, omega2, damper_shapes, damper_c, out):
+    """out -= 2 zeta Omega v + Omega^2 q + D^T c D v: the rails' modal damping and stiffness (diagonal,
+    (n,)) and the end dampers (shapes (n_d, n), coefficients c (n_d)), for q, v and out (2, n)."""
+    n_rails, n = q.shape
+    for k in range(n_rails):
+        for i in range(n):
+            out[k, i] -= modal_c[i] * v[k, i] + omega2[i] * q[k, i]
+    n_d = damper_c.size
+    if n_d:
+        rates = np.empty((n_rails, n_d))
+        rows_product(damper_shapes, v, rates)
+        for k in range(n_rails):
+            for i in range(n_d):
+                rates[k, i] *= damper_c[i]
+        rows_load(damper_shapes, rates, out, -1.0)
+
+
+@njit(cache=True, fastmath=True)
 def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets, sizes, stiffness_blocks,
                   inverse_blocks, damper_shapes, damper_c, woodbury_ut, woodbury_w, rows, aux_base, q_pred, v_pred,
                   a_free, y_free):
@@ -162,22 +180,15 @@ def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets
     Fills aux_base, q_pred, v_pred, a_free (2, n) and y_free = R (q_pred + h^2 beta r a_free) (2, n_R)."""
     h, alpha_m, alpha_f, gamma, beta, r = constants
     n_rails, n = q.shape
-    load = np.empty((n_rails, n))
     for k in range(n_rails):
         for i in range(n):
             base = (alpha_f * a[k, i] - alpha_m * aux[k, i]) / (1 - alpha_m)
             aux_base[k, i] = base
             q_pred[k, i] = q[k, i] + h * v[k, i] + h * h * ((0.5 - beta) * aux[k, i] + beta * base)
             v_pred[k, i] = v[k, i] + h * ((1 - gamma) * aux[k, i] + gamma * base)
-            load[k, i] = static_load[k, i] - modal_c[i] * v_pred[k, i] - omega2[i] * q_pred[k, i]
+    load = static_load.copy()
+    subtract_linear_forces(q_pred, v_pred, modal_c, omega2, damper_shapes, damper_c, load)
     n_d = damper_c.size
-    if n_d:
-        rates = np.empty((n_rails, n_d))
-        rows_product(damper_shapes, v_pred, rates)
-        for k in range(n_rails):
-            for i in range(n_d):
-                rates[k, i] *= damper_c[i]
-        rows_load(damper_shapes, rates, load, -1.0)
     block_product(offsets, sizes, offsets, sizes, stiffness_blocks, q_pred, load, -1.0, True)
     block_product(offsets, sizes, offsets, sizes, inverse_blocks, load, a_free, 1.0, False)
     if n_d:
@@ -201,18 +212,8 @@ def track_rates(q, v, load, modal_c, omega2, damper_shapes, damper_c, rows, load
     """Accelerations (2, n) of the rails at (q, v) for an explicit stage: a = load - 2 zeta Omega v
     - Omega^2 q - D^T c D v + g R, with ``load`` (2, n) gravity and the pads' FD force, the dampers
     (n_d, n) with c (n_d), the rows R (n_R, n) and their loads g (2, n_R)."""
-    n_rails, n = q.shape
-    for k in range(n_rails):
-        for i in range(n):
-            a[k, i] = load[k, i] - modal_c[i] * v[k, i] - omega2[i] * q[k, i]
-    n_d = damper_c.size
-    if n_d:
-        rates = np.empty((n_rails, n_d))
-        rows_product(damper_shapes, v, rates)
-        for k in range(n_rails):
-            for i in range(n_d):
-                rates[k, i] *= damper_c[i]
-        rows_load(damper_shapes, rates, a, -1.0)
+    a[:, :] = load
+    subtract_linear_forces(q, v, modal_c, omega2, damper_shapes, damper_c, a)
     rows_load(rows, loads, a, 1.0)
 
 
