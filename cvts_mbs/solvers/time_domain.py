@@ -618,19 +618,20 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
                              integrator)
         recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks())
         recorder.initial(state.q, forces.initial_forces())
-        post_step = lambda q, v, a, t: recorder.record(*forces.accept(q, v, a, t))  # noqa: E731
-        run = lambda: integrate_coupled(rigid, flexible[:4], forces, post_step, step, n_steps,  # noqa: E731
-                                        jacobian=forces.jacobian(), **tolerances)
+
+        def post_step(q, v, a, t):   # Exudyn holds the vehicle side, the track substructure the rails
+            return recorder.record(*forces.accept(q, v, a, t))
+
+        bodies, jacobian = flexible[:4], {"jacobian": forces.jacobian()}
     else:
         forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
                                input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator])
         recorder = _Recorder(model, forces, n_steps, every, progress)
         recorder.initial(state.q)
-        run = lambda: integrate_coupled(rigid, flexible, forces, recorder, step, n_steps,  # noqa: E731
-                                        jacobian_diagonal=forces.jacobian_diagonal(model), **tolerances)
+        post_step, bodies, jacobian = recorder, flexible, {"jacobian_diagonal": forces.jacobian_diagonal(model)}
     status = "completed"
     try:
-        run()
+        integrate_coupled(rigid, bodies, forces, post_step, step, n_steps, **jacobian, **tolerances)
     except SolverError as error:
         status = str(error)
     wall = time.perf_counter() - started
