@@ -16,7 +16,8 @@ of pads for point support).
 
 RK4: each stage state is the committed one advanced along the previous stage's rates; its rates are the
 equation above with the loads g of the stage (`cvts_mbs.solvers.kernels.track_stage`, `track_rates`).
-The rows R could move from step to step (moving contacts) at no extra cost.
+These stages need no compliance of R, so the contact rows could be re-evaluated each step (moving
+contacts) without refactorising anything; the generalized-alpha path would need H anew.
 
 Generalized-alpha makes the step linear in the new accelerations with the iteration matrix
 ``M_eff = I + h gamma r C + h^2 beta r K``. G is block diagonal after a permutation of the modes (pads
