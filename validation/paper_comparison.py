@@ -710,9 +710,9 @@ def crosscheck_section(path, report_dir):
         f"`validation/crosscheck.py`: the {x['rail']} rail on {x['support']} pads (the short default model). "
         "Linear FRFs: Berg friction off and Hertz linearised in both solvers; a periodic multisine irregularity "
         f"({frf['lines']} lines to 2 kHz) brought to its periodic steady state; FFT of the last period against "
-        "the frequency solver. Each run names its time integrator (generalized-alpha, rho_inf 0.9, the default; "
-        "or the explicit classical RK4), the discretisation of the FD laws (GL, first order, the default; or "
-        "BDF2, second order) and the step. Largest magnitude / phase error over the lines (channels below 1e-3 "
+        "the frequency solver. Each run names its time integrator (the explicit classical RK4, the default; or "
+        "generalized-alpha, rho_inf 0.9), the discretisation of the FD laws (BDF2, second order, the default; or "
+        "GL, first order), the step and the engine (the co-simulation, the default). Largest magnitude / phase error over the lines (channels below 1e-3 "
         "of their maximum left out), against the frequency solver as the paper writes it (i omega, "
         "(i omega)^alpha):",
         "",
@@ -738,8 +738,8 @@ def crosscheck_section(path, report_dir):
         "of its point receptance. The GL error is first order in h, generalized-alpha's second (compare the "
         "two generalized-alpha steps). RK4 is fourth order in the integrator, BDF2's symbol error is alpha (omega h)^2 / 3 (0.16 % of "
         "the FD part at 2 kHz), and the RK4 stages between the steps see the FD laws with their history "
-        "interpolated linearly (second order, on the history term only): that configuration is the one to use "
-        "where the FRFs must hold to 2 kHz at h = 1e-5 s.",
+        "interpolated linearly (second order, on the history term only): that configuration, the default, holds "
+        "the FRFs to 2 kHz at h = 1e-5 s.",
         "",
     ]
     if "fraction_in_band" in x:

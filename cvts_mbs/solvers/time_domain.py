@@ -1,9 +1,12 @@
 """Time-domain simulation of the coupled model (paper §2.2, Eq. 1-25) on Exudyn.
 
-The same `CoupledModel` as the frequency solver: car body and bogies are Exudyn rigid bodies (vertical,
-pitch, roll free), wheelsets and rails linear modal bodies (``ObjectGenericODE2``; or FFRF bodies, see
-`cvts_mbs.exudyn_adapter`), and every force element acts through one vectorised callback,
-`CoupledForces`, with the shared element laws:
+Two engines of the same `CoupledModel` as the frequency solver (`simulate`'s ``engine``): the default
+co-simulation (`cvts_mbs.solvers.cosim`: Exudyn integrates car body, bogies and wheelsets, a compiled
+track substructure the rails in lockstep) and the monolithic reference described here, which gives the
+same histories: car body and bogies are Exudyn rigid bodies (vertical, pitch, roll free), wheelsets and
+rails linear modal bodies (``ObjectGenericODE2``; or FFRF bodies, see `cvts_mbs.exudyn_adapter`), and
+every force element acts through one vectorised callback, `CoupledForces`, with the shared element laws
+(the vehicle's part, `VehicleSide`, serves both engines):
 
 * secondary suspension (Kelvin-Voigt) and the end dampers: ``f = k d + c d'``;
 * primary suspension: FD Zener + Berg (`RubberElement` steppers, Grünwald-Letnikov memory);
@@ -18,9 +21,9 @@ pitch, roll free), wheelsets and rails linear modal bodies (``ObjectGenericODE2`
 
 The force and history laws are evaluated for trial states any number of times per step; their
 histories (GL memory, Berg reference points) are committed once per accepted step, in the post-step
-hook. The integrator is Exudyn's generalized-alpha (implicit, modified Newton; the default) or its
-classical RK4 (explicit; its stages inside the step see the FD laws with the history interpolated
-between the steps, `cvts_mbs.elements.fractional.ZenerStepper.force`). The start is the static equilibrium (`cvts_mbs.model.static_equilibrium`): the FD laws act on
+hook. The integrator is Exudyn's classical RK4 (explicit, the default; its stages inside the step see
+the FD laws with the history interpolated between the steps, `cvts_mbs.elements.fractional.ZenerStepper.force`)
+or its generalized-alpha (implicit, modified Newton). The start is the static equilibrium (`cvts_mbs.model.static_equilibrium`): the FD laws act on
 deviations from it, so on a smooth track the system stays at rest.
 """
 
@@ -574,10 +577,10 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     fade_in_s : fade-in time of the profile, s (`contact_inputs`)
     contact : "nonlinear" Hertz or "linear" (linearised about the static loads)
     newton_tolerances : (relative, absolute N) Newton tolerances (`integrate_coupled`)
-    scheme : time discretisation of the FD laws ("gl" first order, "bdf2" second order)
-    integrator : "generalized-alpha" (implicit, second order: the default) or "rk4" (explicit classical
-        Runge-Kutta, fourth order; its half-step stages see the FD laws at off-grid times,
-        `ZenerStepper.force`, and the irregularity sampled at h / 2); `INPUT_SAMPLES_PER_STEP`
+    scheme : time discretisation of the FD laws ("bdf2" second order, the default; "gl" first order)
+    integrator : "rk4" (explicit classical Runge-Kutta, fourth order, the default; its half-step stages see
+        the FD laws at off-grid times, `ZenerStepper.force`, and the irregularity sampled at h / 2) or
+        "generalized-alpha" (implicit, second order); `INPUT_SAMPLES_PER_STEP`, `DEFAULT_INTEGRATOR`
     engine : "cosim" (Exudyn integrates the vehicle, the track substructure steps the rails in lockstep,
         `cvts_mbs.solvers.cosim`; the default) or "exudyn-monolithic" (every coordinate in Exudyn,
         `CoupledForces`: the reference)
