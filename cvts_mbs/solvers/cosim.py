@@ -101,7 +101,6 @@ class CosimForces:
         track.start(self._loads(self.contact_force, self.friction_force))
         self._free = track.predict()
         self._last = None
-        self.solve_iterations = 0
         self._stage = 0               # RK4: the next stage Exudyn evaluates (0-3, then 4: the step's result)
         self._reuse = None            # RK4: (q, v, forces) of the last step's result, its next stage 0
         self._no_compliance = np.zeros_like(track.compliance)
@@ -174,7 +173,6 @@ class CosimForces:
             raise SolverError(f"co-simulation: the contact and pad-friction solve did not converge at t = {t:.6g} s")
         if iterations == -2 or not np.all(np.isfinite(self._out)):
             raise SolverError(f"time integration: non-finite force at t = {t:.6g} s")
-        self.solve_iterations += iterations
         self._last = (t, np.array(q), self._deflections.copy(), contact_force.copy(), friction_force.copy())
         return self._out
 
