@@ -31,7 +31,7 @@ from ..elements.contact import LinearisedContact
 from ..errors import SolverError
 from .kernels import berg_commit, vehicle_forces
 from .time_domain import INPUT_SAMPLES_PER_STEP, VehicleSide, contact_law, pad_friction_stepper, step_fraction
-from .track import TrackSubstructure
+from .track import TrackSubstructure, pad_zener_stepper
 
 #: Convergence of the per-callback contact and pad-friction solve, N (largest force residual).
 CONTACT_TOLERANCE_N = 1e-6
@@ -81,8 +81,7 @@ class CosimForces:
         self.n_pads = track.n_pads
         y0 = q_rails @ track.rows.T                                          # (2, n_R)
         pad_mean = -y0[:, 4:].ravel()
-        self.pad_output = model.scenario.track.pad.zener.stepper(self.step_s, memory=memory, scheme=scheme,
-                                                                 x0=pad_mean, n_elements=pad_mean.size)
+        self.pad_output = pad_zener_stepper(model, self.step_s, memory, scheme, pad_mean)   # whole pads, recorded
         self.pad_friction = CompiledBerg(pad_friction_stepper(model, friction, pad_mean), pad_mean.size)
         self.side = side.side
         primary = side.primary

@@ -221,8 +221,7 @@ class CoupledForces:
 
         d0 = self._rail_products(q0)
         self.pad_zener = pad_zener_stepper(model, step_s, memory, scheme, d0["pad_modal"])
-        self.pad_output = track.pad.zener.stepper(self.step_s, memory=memory, scheme=scheme, x0=d0["pad_mean"],
-                                                  n_elements=2 * self.n_pads)
+        self.pad_output = pad_zener_stepper(model, self.step_s, memory, scheme, d0["pad_mean"])   # whole pads, recorded
         self.pad_friction = pad_friction_stepper(model, friction, d0["pad_mean"])
         self._last = None
 

@@ -70,9 +70,10 @@ def pad_coupling(model):
 
 
 def pad_zener_stepper(model, step_s, memory, scheme, x0):
-    """The pads' FD Zener law as one element per coordinate of the pad coupling (rail modes, or the
-    significant directions of G), static deflections ``x0`` (both rails): the law is linear and every pad
-    node carries it with its share, so its generalized force is Z(-G q) (`CoupledForces`)."""
+    """The pads' FD Zener law (one whole pad's) on ``len(x0)`` elements with static deflections ``x0``: one
+    per coordinate of the pad coupling (rail modes, or the significant directions of G; the law is linear
+    and every pad node carries it with its share, so its generalized force is Z(-G q)), or one per pad on
+    the pad mean deflections (the recorded pad forces)."""
     return model.scenario.track.pad.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0))
 
 
