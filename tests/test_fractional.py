@@ -25,7 +25,15 @@ DT = 1e-5  # s
 GENERATING = {
     "gl": lambda zeta, alpha: (1 - zeta) ** alpha,
     "bdf2": lambda zeta, alpha: (1.5 - 2 * zeta + 0.5 * zeta**2) ** alpha,
+    "bdf3": lambda zeta, alpha: (11 / 6 - 3 * zeta + 1.5 * zeta**2 - zeta**3 / 3) ** alpha,
+    "bdf4": lambda zeta, alpha: (25 / 12 - 4 * zeta + 3 * zeta**2 - 4 / 3 * zeta**3 + zeta**4 / 4) ** alpha,
 }
+
+
+def symbol_error(scheme, omega_h, alpha):
+    """Leading relative error of the discrete symbol, α (ωh)^p / (p + 1): δ_p(e^{−x}) = x − x^{p+1}/(p + 1) + ..."""
+    order = SCHEMES[scheme].order
+    return alpha * omega_h**order / (order + 1)
 
 
 def relative_error(value, reference):
@@ -80,15 +88,14 @@ def test_relaxation_limits():
 
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_discrete_symbol_converges_at_the_scheme_order(scheme):
-    # |W(e^{−iωh})/h^α − (iω)^α| / |(iω)^α| ≈ αωh/2 (GL), α(ωh)²/3 (BDF2).
+    # |W(e^{−iωh})/h^α − (iω)^α| / |(iω)^α| ≈ α(ωh)^p/(p + 1): αωh/2 (GL), α(ωh)²/3 (BDF2), ...
     omega_h = np.geomspace(1e-3, 1e-1, 9)
     alpha = 0.3
     exact = (1j * omega_h / DT) ** alpha
     error = np.abs(discrete_symbol(omega_h / (2 * np.pi * DT), DT, alpha, scheme) / exact - 1)
     rate = np.polyfit(np.log(omega_h), np.log(error), 1)[0]
     assert abs(rate - SCHEMES[scheme].order) < 0.1
-    leading = alpha * omega_h / 2 if scheme == "gl" else alpha * omega_h**2 / 3
-    np.testing.assert_allclose(error, leading, rtol=0.05)
+    np.testing.assert_allclose(error, symbol_error(scheme, omega_h, alpha), rtol=0.05)
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
@@ -109,7 +116,10 @@ def test_step_response_converges_at_first_order_to_the_relaxation(scheme):
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_smooth_start_converges_at_the_scheme_order(scheme):
     # x = X sin²(πt/2T), x(0) = x'(0) = 0: F(T) = ∫_0^T G(T − τ) x'(τ) dτ from the closed-form
-    # relaxation, quad to 1e-12. Ceilings: 2x the measured errors at the finest step (1.1e-4, 6e-7).
+    # relaxation, quad to 1e-12. A t² start keeps order p up to p = 4 (grunwald's notes: the O(h³)
+    # starting term has the factor ζ(−2) = 0). Order from the three finest steps (BDF3 reaches its
+    # order late: 2.64 at the coarsest pair, 2.98 at the finest). Ceilings: 2x the measured errors at
+    # the finest step (1.1e-4, 6e-7, 7.8e-10, 5.8e-12).
     zener = FractionalZener(**RAILPAD)
     duration, amplitude = 1e-3, 1e-3
     def integrand(tau):
@@ -123,9 +133,9 @@ def test_smooth_start_converges_at_the_scheme_order(scheme):
         t = duration / n * np.arange(1, n + 1)
         x = amplitude * np.sin(np.pi * t / (2 * duration)) ** 2
         error.append(abs(zener.force_history(x, duration / n, "full", scheme)[-1] / exact - 1))
-    rate = np.polyfit(np.log(duration / steps), np.log(error), 1)[0]
+    rate = np.polyfit(np.log(duration / steps[-3:]), np.log(error[-3:]), 1)[0]
     assert abs(rate - SCHEMES[scheme].order) < 0.1
-    assert error[-1] < {"gl": 2.5e-4, "bdf2": 1.5e-6}[scheme]
+    assert error[-1] < {"gl": 2.5e-4, "bdf2": 1.5e-6, "bdf3": 1.6e-9, "bdf4": 1.2e-11}[scheme]
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
@@ -148,10 +158,9 @@ def test_harmonic_steady_state_has_the_discrete_stiffness(scheme):
     n0 = (periods - fit) * per_period
     transient = (c - a * b) * DT**-alpha * abs(gl_weights(alpha, n0 + 1)[-1]) / (omega * DT * abs(discrete))
     assert abs(measured / discrete - 1) < 2 / (np.pi * fit) * transient  # 6.8e-6; measured 1.6e-6
-    # and the continuous K*: off by the symbol error (≈ αωh/2 for GL, α(ωh)²/3 for BDF2; the
-    # sensitivity |d ln K / d ln (iω)^α| is below 1)
-    symbol_error = alpha * omega * DT / 2 if scheme == "gl" else alpha * (omega * DT) ** 2 / 3
-    assert abs(discrete / zener.complex_stiffness(freq)[0] - 1) < symbol_error
+    # and the continuous K*: off by the symbol error (≈ α(ωh)^p/(p + 1); the sensitivity
+    # |d ln K / d ln (iω)^α| is below 1)
+    assert abs(discrete / zener.complex_stiffness(freq)[0] - 1) < symbol_error(scheme, omega * DT, alpha)
 
 
 def mixed_inputs(n_steps, seed=0):
@@ -168,10 +177,12 @@ def mixed_inputs(n_steps, seed=0):
 
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_discrete_symbol_is_the_generating_function_on_the_unit_circle(scheme):
-    freq = np.linspace(0, 0.5 / DT, 101)  # up to Nyquist
+    # ζ = 1 apart: there the symbol is 0, and the polynomial as written above keeps its rounding
+    freq = np.linspace(0, 0.5 / DT, 101)[1:]  # up to Nyquist
     zeta = np.exp(-2j * np.pi * freq * DT)
     expected = GENERATING[scheme](zeta, 0.3) / DT**0.3
     np.testing.assert_allclose(discrete_symbol(freq, DT, 0.3, scheme), expected, rtol=1e-13)
+    assert discrete_symbol(0.0, DT, 0.3, scheme) == 0
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
@@ -194,7 +205,8 @@ def test_fast_memory_matches_full_memory_over_1e5_steps(scheme):
     x = mixed_inputs(100_000)
     reference = zener.exact_force_history(x, DT, scheme)
     error = relative_error(zener.force_history(x, DT, "fast", scheme), reference)
-    sigma, prefilter = (1.0, 1.0) if scheme == "gl" else (1.5**alpha, 2 - (2 / 3) ** alpha)
+    taps = SCHEMES[scheme].taps(np.array([alpha]))
+    sigma, prefilter = SCHEMES[scheme].scale(alpha), 1.0 if taps is None else np.sum(np.abs(taps))
     tail = 1 - np.sum(np.abs(gl_weights(alpha, FAST_EXACT_STEPS))[1:])
     g = c * x - a * reference
     bound = DT**-alpha * sigma * prefilter * np.max(np.abs(g), axis=0) * 1e-6 * tail
@@ -282,10 +294,11 @@ def test_trial_forces_do_not_change_the_state(memory):
 def test_force_inside_the_step_is_the_law_on_the_grid_through_that_time(scheme):
     """Runge-Kutta stages: ``force(x, fraction)`` at t_{n-1} + c h against an independent stepper whose
     grid passes through that time (sampled at (k - 1 + c) h). fraction 0 gives the last committed force,
-    1 the step's trial force. In between the history is interpolated linearly: second order, the error
-    falls ~4x per halving (~3.3x here, the kernel's weak singularity at the smooth start; > 2.8 asserted)
-    and is ~1e-4 of the force swing at 50 Hz with h = 1e-4 s; without it (the step's own history) the
-    error is first order and > 50x larger."""
+    1 the step's trial force. In between the history is interpolated through m = max(p, 2) grid values:
+    order m, the error would fall 2^m-fold per halving; measured about 2^(m - α) (log2 ratio 1.71,
+    2.56, 3.73 for m = 2, 3, 4: the kernel's weak singularity at the smooth start; m - 0.5 asserted).
+    For m = 2 it is ~1e-4 of the force swing at 50 Hz with h = 1e-4 s; without it (the step's own
+    history) the error is first order and > 50x larger."""
     zener = FractionalZener(**RAILPAD)
 
     def x(t):
@@ -305,7 +318,8 @@ def test_force_inside_the_step_is_the_law_on_the_grid_through_that_time(scheme):
         plain.append(abs(on_grid.force(x_stage) - reference)[0] / scale)
         np.testing.assert_array_equal(on_grid.force(np.array([x((n - 1) * h)]), 0.0), committed)
         np.testing.assert_array_equal(on_grid.force(x_stage, 1.0), on_grid.force(x_stage))
-    assert stage[0] < 2e-4 and stage[0] / stage[1] > 2.8
+    points = max(SCHEMES[scheme].order, 2)
+    assert stage[0] < 2e-4 and np.log2(stage[0] / stage[1]) > points - 0.5
     assert min(plain) > 50 * max(stage)
 
 
@@ -351,7 +365,7 @@ def test_bad_parameters_are_rejected_naming_the_parameter(params, name):
         (dict(dt=0.0), "dt"),
         (dict(dt=[1e-5, 1e-5]), "dt"),
         (dict(memory="fsat"), "memory"),
-        (dict(scheme="bdf3"), "scheme"),
+        (dict(scheme="bdf7"), "scheme"),  # BDF7 is not zero-stable
         (dict(window=10), "window"),
         (dict(memory="short", window=0), "window"),
         (dict(x0=np.nan), "x0"),
@@ -364,7 +378,7 @@ def test_bad_stepper_options_are_rejected(options, name):
         zener.stepper(**{"dt": DT, **options})
 
 
-@pytest.mark.parametrize("scheme", ["gl", "bdf2"])
+@pytest.mark.parametrize("scheme", SCHEMES)
 def test_affine_form_equals_the_trial_force_at_every_fraction(scheme):
     """`ZenerStepper.affine` (the form compiled callers evaluate): base + gain x equals `force(x, fraction)`
     at the step's end and inside it, after a history of commits with a preload."""

@@ -25,7 +25,7 @@ import numpy as np
 from ..checks import as_finite_array, broadcast, choice, non_negative, open_interval, positive
 from ..errors import InputError
 from ._history import drive
-from .grunwald import (BDF2_TAPS, MEMORY_MODES, SCHEMES, SHORT_WINDOW, _ExactSum, _FastSum, _time_step,
+from .grunwald import (MEMORY_MODES, SCHEMES, SHORT_WINDOW, _ExactSum, _FastSum, _time_step,
                        discrete_symbol, gl_weights)
 from .mittag_leffler import mittag_leffler_neg
 
@@ -66,33 +66,30 @@ class ZenerStepper:
                 lambda count: gl_weights(columns, count), n, int(window) if memory == "short" else None
             )
         self._prefilter = None
-        self._offset = 0.0
-        if scheme.taps is not None:
-            taps = scheme.taps(columns)
-            self._taps = taps
-            self._prefilter = _ExactSum(lambda count: taps[:count], n, len(taps) - 1)
+        self._taps = scheme.taps(columns)
+        if self._taps is not None:
+            self._prefilter = _ExactSum(lambda count: self._taps[:count], n, len(self._taps) - 1)
+        # history offsets of the last max(p, 2) steps, oldest first (the last: this step's), for `force`
+        self._offsets = np.zeros((max(scheme.order, 2), n))
+        self._stage_weights = {}
         self._update()
 
     def force(self, x, fraction=1.0):
         """Trial force (N, shape (n_elements,)) for displacement x (m) at t_{n−1} + fraction h.
 
         fraction = 1 is the step's own time t_n. Inside the step (the stages of an explicit
-        Runge-Kutta step) the history sum is that of the past values interpolated linearly to the
-        shifted times t − j h, which is (1 − fraction) H_{n−1} + fraction H_n: the GL law at
-        off-grid times, with the O(h²) error of the interpolation on the history term only.
+        Runge-Kutta step) the history sum is that of the past values interpolated to the shifted
+        times t − j h by the polynomial through m = max(p, 2) consecutive grid values (p the scheme's
+        order), which is Σ_i l_i(fraction) H_{n−m+1+i} with the Lagrange weights l_i of the same nodes
+        (m = 2: (1 − fraction) H_{n−1} + fraction H_n): the scheme's law at off-grid times, with the
+        O(h^m) error of the interpolation on the history term only.
         """
-        if fraction == 1.0:
-            return self._f0 + (self._gain * (x - self._x0) + self._offset)
-        offset = self._previous_offset + fraction * (self._offset - self._previous_offset)
-        return self._f0 + (self._gain * (x - self._x0) + offset)
+        return self._f0 + (self._gain * (x - self._x0) + self._offset(fraction))
 
     def affine(self, fraction=1.0):
         """(base, gain), each (n_elements,): the trial force of the step is ``base + gain x`` (N, N/m;
         `force` at the same ``fraction``), for compiled callers that evaluate it themselves."""
-        if fraction == 1.0:
-            return self._static_base + self._offset, self._gain
-        offset = self._previous_offset + fraction * (self._offset - self._previous_offset)
-        return self._static_base + offset, self._gain
+        return self._static_base + self._offset(fraction), self._gain
 
     def tangent(self, x=None):
         """dF_n/dx_n, N/m, shape (n_elements,); constant for this linear law (``x`` is not used)."""
@@ -101,7 +98,7 @@ class ZenerStepper:
     def commit(self, x):
         """Accept the step with displacement x (m): update the memory, return the committed force (N)."""
         deviation = x - self._x0
-        force_deviation = self._gain * deviation + self._offset
+        force_deviation = self._gain * deviation + self._offsets[-1]
         y = self._c * deviation - self._a * force_deviation
         if self._prefilter is not None:
             self._prefilter.push(y)
@@ -128,18 +125,21 @@ class ZenerStepper:
             return
         x = np.broadcast_to(x.reshape(len(x), -1), (len(x), self.n_elements))
         force = np.broadcast_to(force.reshape(len(x), -1), x.shape)
-        if len(x) > 1:   # the last row on its own: `force`'s fraction needs the history before it
-            self._extend(x[:-1], force[:-1])
-        self._extend(x[-1:], force[-1:])
+        single = min(len(self._offsets) - 1, len(x))   # rows on their own: `force`'s fraction needs
+        if len(x) > single:                             # the offsets of the steps before
+            self._extend(x[:-single], force[:-single])
+        for i in range(len(x) - single, len(x)):
+            self._extend(x[i : i + 1], force[i : i + 1])
 
     def _extend(self, x, force):
         """Memory update of `load_history` for the rows x, force (m, n_elements)."""
         y = self._c * (x - self._x0) - self._a * (force - self._f0)
         if self._prefilter is not None:
+            lag = len(self._taps) - 1
             past = self._prefilter.rows
-            padded = np.concatenate([np.zeros((BDF2_TAPS - len(past), self.n_elements)), past, y])
+            padded = np.concatenate([np.zeros((lag - len(past), self.n_elements)), past, y])
             self._prefilter.extend(y)
-            y = sum(tap * padded[BDF2_TAPS - i : BDF2_TAPS - i + len(y)] for i, tap in enumerate(self._taps))
+            y = sum(tap * padded[lag - i : lag - i + len(y)] for i, tap in enumerate(self._taps))
         self._memory.extend(np.ascontiguousarray(y))
         self._update()
 
@@ -149,8 +149,20 @@ class ZenerStepper:
         if self._prefilter is not None:
             self._pre = self._prefilter.history()
             past = past + self._pre
-        self._previous_offset = self._offset
-        self._offset = self._history_gain * past
+        self._offsets[:-1] = self._offsets[1:]
+        self._offsets[-1] = self._history_gain * past
+
+    def _offset(self, fraction):
+        """History part of the force at t_{n−1} + fraction h (N): interpolated, see `force`."""
+        if fraction == 1.0:
+            return self._offsets[-1]
+        weights = self._stage_weights.get(fraction)
+        if weights is None:
+            nodes = np.arange(2 - len(self._offsets), 2.0)      # the offsets' times, (t − t_{n−1}) / h
+            weights = np.array([np.prod([(fraction - other) / (node - other) for other in nodes if other != node])
+                                for node in nodes])
+            self._stage_weights[fraction] = weights
+        return weights @ self._offsets
 
 
 class FractionalZener:
@@ -228,7 +240,8 @@ class FractionalZener:
         ----------
         dt : float, s
         memory : ``"fast"`` (default; O(1) per step), ``"full"`` (exact, O(n)) or ``"short"``
-        scheme : ``"gl"`` (default, first order) or ``"bdf2"`` (second order)
+        scheme : ``"gl"`` (default, first order), ``"bdf2"``, ``"bdf3"`` or ``"bdf4"`` (order 2, 3, 4 for
+            inputs that start smoothly; `cvts_mbs.elements.grunwald`)
         x0 : static displacement per element, m (default 0); the start state is (x0, b x0)
         window : steps kept by ``memory="short"`` (default `SHORT_WINDOW`)
         n_elements : drive this many elements with a one-element law (parameters broadcast)

@@ -1,13 +1,28 @@
 """Grünwald–Letnikov-type discretisation of D^α and its history sums.
 
 Time stepping (step h). A scheme replaces D^α f(t_n) by h^−α Σ_{j=0..n} ω_j f_{n−j}, the ω_j being
-the power-series coefficients of a generating function W(ζ) (registry `SCHEMES`):
+the power-series coefficients of a generating function W(ζ) (registry `SCHEMES`). All of them are
+Lubich's convolution quadratures from the backward differentiation formulas BDF-p,
 
-* ``"gl"``: Grünwald–Letnikov, W = (1 − ζ)^α, ω_j = w_j (`gl_weights`); first order.
-* ``"bdf2"``: Lubich's convolution quadrature from BDF2, W = (3/2 − 2ζ + ζ²/2)^α
-  = (3/2)^α (1 − ζ)^α (1 − ζ/3)^α; second order for inputs that start smoothly. It is evaluated as
-  GL on the prefiltered sequence y = v * f, v_i = w_i 3^−i the coefficients of (1 − ζ/3)^α, kept to
-  `BDF2_TAPS` taps (|v_i| <= 3^−i: the rest is below 1e-17 relative).
+    W(ζ) = δ_p(ζ)^α,  δ_p(ζ) = Σ_{k=1..p} (1 − ζ)^k / k = (1 − ζ) q_p(ζ),
+
+* ``"gl"`` (p = 1): Grünwald–Letnikov, W = (1 − ζ)^α, ω_j = w_j (`gl_weights`); first order;
+* ``"bdf2"``, ``"bdf3"``, ``"bdf4"``: order p for inputs that start smoothly (below).
+
+They are evaluated as GL on a prefiltered sequence: W = σ (1 − ζ)^α P(ζ)^α with σ = q_p(0)^α =
+(Σ_{k=1..p} 1/k)^α and P = q_p / q_p(0), so ω = σ (w * v) with v the coefficients of P^α
+(`Scheme.taps`, J.C.P. Miller's recurrence). The roots of q_p lie outside the unit disk (zero stability
+of BDF-p, p <= 6; smallest modulus 3 for p = 2, 2.35 for p = 3, 1.78 for p = 4), so v decays
+geometrically; it is kept down to `PREFILTER_TOLERANCE` of v_0 = 1 (for α in [0.02, 0.98]: BDF2 27-31
+taps, BDF3 35-40, BDF4 50-57). BDF2 is W = (3/2)^α (1 − ζ)^α (1 − ζ/3)^α, v_i = w_i 3^−i.
+
+Order at the start (Lubich 1986; no starting corrections): for a deviation from the static state that
+starts as t^k (k = 0: a step), the error at a fixed t > 0 is O(h^p) + O(h^{k+1}), the second term with
+the factor ζ(−k) (Riemann's zeta, from the regular part of the polylogarithm Σ_n n^k ζ^n at ζ = 1),
+which vanishes for even k >= 2 and leaves O(h^{k+2}). The order is thus 1 after a step and at most 2
+after a velocity jump (k = 1), for every scheme; a deviation that starts as t² from the constant
+(static) history the model starts from, as after a force applied at t = 0, keeps order min(p, 4): BDF3
+and BDF4 keep their order there. Measured: tests/test_cq_schemes.py.
 
 Memory modes (one interface, strategy objects `_ExactSum` / `_FastSum`):
 
@@ -53,8 +68,8 @@ FAST_MAX_STEPS = 10**9
 FAST_TOLERANCE = 1e-8
 #: Default window of ``memory="short"``, steps.
 SHORT_WINDOW = 1000
-#: Prefilter taps of the BDF2 scheme beyond v_0 (3**-BDF2_TAPS < 1e-17).
-BDF2_TAPS = 36
+#: Prefilter taps v_i are kept down to this magnitude (relative to v_0 = 1).
+PREFILTER_TOLERANCE = 1e-17
 #: Steps per block of ``memory="fast"``: the exponential sums are updated once per block.
 FAST_BLOCK = 32
 #: Rows per matrix product in bulk updates of the fast memory (`ZenerStepper.load_history`).
@@ -85,41 +100,83 @@ def gl_weights(alpha, n):
     return weights
 
 
+def power_series_of_power(coefficients, alpha, n):
+    """First n coefficients u_0 .. u_{n−1} of P(ζ)^α, P(ζ) = Σ_k p_k ζ^k with p_0 = 1.
+
+    J.C.P. Miller's recurrence, from P (P^α)' = α P' P^α: u_0 = 1,
+    n u_n = Σ_{k=1..min(n, deg P)} ((α + 1) k − n) p_k u_{n−k}.
+
+    Parameters
+    ----------
+    coefficients : (deg P + 1,) p_0 = 1, p_1, ... (ascending powers of ζ)
+    alpha : (m,) exponents
+    n : int >= 1
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, m)
+    """
+    p = np.asarray(coefficients, dtype=float)
+    out = np.zeros((int(n), len(alpha)))
+    out[0] = 1.0
+    for i in range(1, int(n)):
+        k = np.arange(1, min(i, len(p) - 1) + 1)
+        out[i] = (((alpha + 1.0) * k[:, None] - i) * p[k, None] * out[i - k]).sum(axis=0) / i
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class Scheme:
-    """A convolution quadrature of D^α: weights ω_j = σ (w * v)_j with generating function `symbol`.
+    """Lubich's convolution quadrature of D^α from BDF-p (p = 1: GL), see the module notes.
 
     Attributes
     ----------
     name : registry key
-    order : convergence order for smooth inputs
-    symbol : (zeta, alpha) -> W(ζ), the generating function of the weights
-    scale : alpha -> σ = ω_0
-    taps : alpha (m,) -> (BDF2_TAPS + 1, m) prefilter v (v_0 = 1), or None for plain GL
+    order : p, the convergence order for inputs that start smoothly
     """
 
     name: str
     order: int
-    symbol: Callable
-    scale: Callable
-    taps: Callable = None
 
+    @property
+    def harmonic(self):
+        """q_p(0) = Σ_{k=1..p} 1/k."""
+        return sum(1.0 / k for k in range(1, self.order + 1))
 
-def _bdf2_taps(alpha):
-    return gl_weights(alpha, BDF2_TAPS + 1) * (3.0 ** -np.arange(BDF2_TAPS + 1))[:, None]
+    @property
+    def polynomial(self):
+        """P = q_p / q_p(0), q_p(ζ) = Σ_{k=1..p} (1 − ζ)^{k−1} / k: coefficients, ascending powers of ζ."""
+        q = np.zeros(self.order)
+        for k in range(1, self.order + 1):
+            q[:k] += np.polynomial.polynomial.polypow([1.0, -1.0], k - 1) / k
+        return q / self.harmonic
+
+    def scale(self, alpha):
+        """σ = ω_0 = q_p(0)^α."""
+        return self.harmonic**alpha
+
+    def symbol(self, zeta, alpha):
+        """W(ζ) = σ (1 − ζ)^α P(ζ)^α for |ζ| <= 1. Principal powers: there |arg(1 − ζ)| <= π/2 and
+        |arg P| <= 1.04 rad (p <= 4; on the circle, inside by the maximum principle), so this is the
+        analytic W whose coefficients are the weights."""
+        p = np.polynomial.polynomial.polyval(zeta, self.polynomial)
+        return self.scale(alpha) * (1.0 - zeta) ** alpha * p**alpha
+
+    def taps(self, alpha):
+        """Prefilter v (v_0 = 1): the coefficients of P(ζ)^α down to `PREFILTER_TOLERANCE`, shape
+        (n_taps, m) for alpha (m,) (the longest over the columns), or None for GL (P = 1)."""
+        if self.order == 1:
+            return None
+        smallest_root = np.abs(np.polynomial.polynomial.polyroots(self.polynomial)).min()
+        # twice the steps in which the roots' geometric decay alone reaches the tolerance
+        n = int(np.ceil(2 * np.log(PREFILTER_TOLERANCE) / -np.log(smallest_root)))
+        taps = power_series_of_power(self.polynomial, np.asarray(alpha, dtype=float), n)
+        kept = np.flatnonzero(np.abs(taps).max(axis=1) >= PREFILTER_TOLERANCE)[-1] + 1
+        return taps[:kept]
 
 
 #: Registered time-stepping schemes of D^α.
-SCHEMES = {
-    "gl": Scheme("gl", 1, lambda zeta, alpha: (1.0 - zeta) ** alpha, lambda alpha: np.ones_like(alpha)),
-    "bdf2": Scheme(
-        "bdf2",
-        2,
-        lambda zeta, alpha: 1.5**alpha * (1.0 - zeta) ** alpha * (1.0 - zeta / 3.0) ** alpha,
-        lambda alpha: 1.5**alpha,
-        _bdf2_taps,
-    ),
-}
+SCHEMES = {name: Scheme(name, order) for name, order in (("gl", 1), ("bdf2", 2), ("bdf3", 3), ("bdf4", 4))}
 
 #: Memory modes of `FractionalZener.stepper`.
 MEMORY_MODES = ("fast", "full", "short")
@@ -129,8 +186,9 @@ def discrete_symbol(freq_hz, dt, alpha, scheme="gl"):
     """Fourier symbol of the discretised D^α: W(e^{−iωh}) / h^α, which replaces (iω)^α.
 
     A time stepper with step ``dt`` responds to a steady harmonic input exactly as the complex
-    stiffness with (iω)^α replaced by this symbol (GL: ((1 − e^{−iωh})/h)^α, relative error
-    ≈ αωh/2; BDF2: ((3/2 − 2e^{−iωh} + e^{−2iωh}/2)/h)^α, relative error ≈ α(ωh)²/3).
+    stiffness with (iω)^α replaced by this symbol, (δ_p(e^{−iωh})/h)^α. Relative error
+    ≈ α (iωh)^p / (p + 1) (δ_p(e^{−x}) = x − x^{p+1}/(p + 1) + ...): GL αωh/2, BDF2 α(ωh)²/3,
+    BDF3 α(ωh)³/4, BDF4 α(ωh)⁴/5 in magnitude.
 
     Parameters
     ----------
