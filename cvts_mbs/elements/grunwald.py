@@ -51,7 +51,6 @@ displacement history at once by FFT (O(N log N)); the tests and the benchmark us
 """
 
 import dataclasses
-from typing import Callable
 
 import numpy as np
 
