@@ -59,12 +59,13 @@ def wheel_centre_trajectory(x_m, profile_m, wheel_radius_m, periodic=False):
     """Centre height z_c (m) of a rigid wheel of radius R (m) rolling over ``profile_m`` (m, on the
     uniform grid ``x_m``), Eq. (1) of the module notes, at the grid positions.
 
-    Exact for the piecewise-linear interpolant of the samples: on each segment the centre height of
-    a circle touching the line of slope s is maximised at u = R s / sqrt(1 + s^2) (clipped to the
-    segment), over the segments within the window of Eq. (2). (1) is non-expansive in the sup norm,
-    so the error against the true profile is at most the interpolant's, h^2 max|p''| / 8 on smooth
-    parts and h |jump of p'| / 4 at a kink (a flat's or a joint's edge): sample kinks finely or use a
-    closed form (`fresh_flat_trajectory`).
+    Exact for the piecewise-linear interpolant of the samples. The circle's height over a segment is
+    concave, so its maximum there is at an end (a sample within the window of Eq. (2): one shifted
+    copy of the profile per grid offset) or where the circle is tangent to the segment, u = R s /
+    sqrt(1 + s^2) from the centre for the slope s: one target point per segment. (1) is
+    non-expansive in the sup norm, so the error against the true profile is at most the
+    interpolant's, h^2 max|p''| / 8 on smooth parts and h |jump of p'| / 4 at a kink (a flat's or a
+    joint's edge): sample kinks finely or use a closed form (`fresh_flat_trajectory`).
 
     ``periodic``: the profile repeats with period n h. Otherwise the wheel can only rest on sampled
     points: within the window of either end the profile beyond the range counts as absent.
@@ -73,20 +74,32 @@ def wheel_centre_trajectory(x_m, profile_m, wheel_radius_m, periodic=False):
     profile = checks.as_finite_array("profile_m", profile_m)
     radius = float(checks.positive("wheel_radius_m", wheel_radius_m))
     spacing = _uniform_spacing(x, profile)
+    n = profile.size
     reach = int(np.ceil(radius / spacing))
     # ends: wrapped, or far enough below that no circle over the profile reaches them
-    padded = (np.pad(profile, reach + 1, mode="wrap") if periodic
-              else np.pad(profile, reach + 1, constant_values=profile.min() - 2 * radius))
-    n = profile.size
-    rise = np.minimum(maximum_filter1d(padded, 2 * reach + 1)[reach + 1:reach + 1 + n] - profile, radius)
-    n_offsets = int(np.ceil(np.max(np.sqrt(rise * (2 * radius - rise))) / spacing))
+    padded = (np.pad(profile, reach, mode="wrap") if periodic
+              else np.pad(profile, reach, constant_values=profile.min() - 2 * radius))
+    rise = np.minimum(maximum_filter1d(padded, 2 * reach + 1)[reach:reach + n] - profile, radius)
+    n_offsets = min(int(np.ceil(np.max(np.sqrt(rise * (2 * radius - rise))) / spacing)),
+                    int(np.floor(radius / spacing)))
     height = profile.copy()
-    for j in range(-n_offsets, n_offsets):
-        start, end = j * spacing, (j + 1) * spacing
-        left = padded[reach + 1 + j:reach + 1 + j + n]
-        slope = (padded[reach + 2 + j:reach + 2 + j + n] - left) / spacing
-        u = np.clip(radius * slope / np.sqrt(1 + slope * slope), max(start, -radius), min(end, radius))
-        np.maximum(height, left + slope * (u - start) - _circle_drop(u, radius), out=height)
+    for j in range(-n_offsets, n_offsets + 1):
+        np.maximum(height, padded[reach + j:reach + j + n] - _circle_drop(j * spacing, radius), out=height)
+    right = np.roll(profile, -1) if periodic else profile[1:]
+    left = profile[:right.size]
+    slope = (right - left) / spacing
+    touch = radius * slope / np.sqrt(1 + slope * slope)
+    segment = np.arange(right.size)
+    shift = np.ceil(-touch / spacing).astype(int)  # target = segment + shift: x_target + touch on it
+    along = np.clip(touch + shift * spacing, 0.0, spacing)
+    offset = np.clip(along - shift * spacing, -radius, radius)
+    candidate = left + slope * along - _circle_drop(offset, radius)
+    target = segment + shift
+    if periodic:
+        np.maximum.at(height, target % n, candidate)
+    else:
+        inside = (target >= 0) & (target < n)
+        np.maximum.at(height, target[inside], candidate[inside])
     return height
 
 
