@@ -78,7 +78,8 @@ def winkler_contact_force(approach_m, cell_profile_m, cell_positions_m, cell_wid
     wheel_radius_m, bedding_modulus_N_m2 : R (m) and k (`winkler_bedding_modulus`), scalars or (n,)
 
     The parameters are not checked here (the solvers' hot path): build them with the functions
-    above. The tangent is k dx times the number of compressed cells (piecewise constant in delta).
+    above. The tangent is k dx times the number of compressed cells: piecewise constant in delta, and
+    within h / X of Hertz's 1.5 C_H delta^(1/2) on a smooth contact (first order: the cells counted).
     """
     delta = np.asarray(approach_m, dtype=float)[..., None]
     radius = np.asarray(wheel_radius_m, dtype=float)[..., None]

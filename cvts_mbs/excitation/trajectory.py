@@ -20,7 +20,14 @@ R - sqrt(R^2 - u^2) <= p(x + u) - p(x) <= D(x), D(x) = max_{|u| <= R} p(x + u) -
 
     |u| <= sqrt(D (2R - D))                                                           (2)
 
-bounds the window at each x. The maximum over that window is then exact (no truncation).
+bounds the window at each x; the grid offsets up to its largest value over the profile are searched,
+so the maximum is exact (no truncation).
+
+Wheel flats. A fresh flat is a chord on the wheel: the wheel pivots on its edges,
+`fresh_flat_trajectory` in closed form. Added as its radial profile (`FreshWheelFlat.profile`) to a
+combined profile, the circle pivots on the flat arc's ends instead, R theta_0 from its centre
+against the chord's R sin(theta_0): the trajectory is then within R theta_0^4 / 6 (0.7 um for 50 mm
+on R = 0.46 m) plus the sampling error at the edges' kinks.
 
 Contact filter (Remington 1987; Thompson 2009, ch. 5). The roughness averaged over the contact patch
 of half-length a in the rolling direction (plain average over [x - a, x + a]) has the wavenumber
