@@ -7,7 +7,9 @@ steady-state symbols of velocity and acceleration, `integrator_symbols`, and the
 time derivatives). Against the continuous solution (i omega, (i omega)^alpha) this gives the discretisation
 error of any (rho_inf, FD scheme, step h) without a time-domain run. Tabulated here, for the linear model of
 the cross-check (Berg friction off, Hertz linearised): generalized-alpha rho_inf in {0.9, 1.0} (1.0 is the
-trapezoidal rule: period error only) x FD scheme {GL, BDF2} x h, and each FD scheme alone, on
+trapezoidal rule: period error only) x FD scheme {GL, BDF2} x h, and each FD scheme alone; and, for larger
+steps (RK4's: its own error is far below the FD scheme's, so "alone" is what it sees, up to the stages'
+interpolation of the FD history), the higher-order schemes BDF2, BDF3 and BDF4 alone at h up to 4e-5 s, on
 
 * ``beam``: the cross-check model (beam rail on point pads, `validation/crosscheck.py`);
 * ``refined``: the refined model (solid rail on surface pads).
@@ -23,9 +25,9 @@ second line (twice the spacing). Also, as validation/crosscheck.py sees it: `frf
 multisine lines (5 Hz apart), which fall on the grid.
 
 Answers: the largest step of the list for which (a) rho_inf = 0.9 + BDF2 and (b) rho_inf = 1.0 + BDF2 meet
-2 % / 2 deg on all four outputs (and per output); the orders in h (least-squares over the steps, and local
-between the two smallest) and the step where the local order reaches the target; where each largest
-error sits (frequency, channel, depth of the dip).
+2 % / 2 deg on all four outputs (and per output); the same for BDF2, BDF3 and BDF4 alone; the orders in h
+(least-squares over the steps, and local between the two smallest) and the step where the local order
+reaches the target; where each largest error sits (frequency, channel, depth of the dip).
 
     python validation/step_accuracy.py [--models beam refined] [--spacing 0.25] [--dense 0.002] [--jobs 1]
         [--out validation/output/step_accuracy]
@@ -57,6 +59,11 @@ STEPS_S = (1e-5, 5e-6, 4e-6, 2.5e-6, 2e-6)
 #: Generalized-alpha spectral radii rho_inf (None: the FD symbol alone, exact time derivatives).
 RADII = (0.9, 1.0, None)
 SCHEMES = ("gl", "bdf2")
+#: The FD schemes alone (exact time derivatives, as RK4 nearly is) at the larger steps `LARGE_STEPS_S`, s.
+HIGH_ORDER_SCHEMES = ("bdf2", "bdf3", "bdf4")
+LARGE_STEPS_S = (1e-5, 2e-5, 2.5e-5, 3e-5, 4e-5)
+#: Colour of each FD scheme in the plot.
+COLOURS = {"gl": "C0", "bdf2": "C3", "bdf3": "C2", "bdf4": "C1"}
 #: Target: relative magnitude error, phase error (deg), up to `F_MAX_HZ`.
 TARGET = (0.02, 2.0)
 F_MAX_HZ = 2000.0
@@ -205,6 +212,7 @@ def study(name, spacing, dense_hz, jobs):
     lines = np.arange(1.0, F_MAX_HZ + spacing / 2, spacing)
     at_crosscheck = np.flatnonzero(np.isin(lines, CROSSCHECK_LINES_HZ))
     tasks = [(h, s, r) for r in RADII for s in SCHEMES for h in STEPS_S]
+    tasks += [task for task in ((h, s, None) for s in HIGH_ORDER_SCHEMES for h in LARGE_STEPS_S) if task not in tasks]
     reference, *discrete = solve_all(model, lines, [(None, "gl", None)] + tasks, jobs)
     errors = dense_errors(lines, reference, discrete, dense_hz)
     coarse = dense_errors(lines[::2], {k: v[::2] for k, v in reference.items()},
@@ -217,10 +225,13 @@ def study(name, spacing, dense_hz, jobs):
     families = list(dict.fromkeys(row["family"] for row in rows))
     fits = {f: fit_order([row for row in rows if row["family"] == f]) for f in families}
     steps, steps_crosscheck = largest_steps(rows), largest_steps(rows, "errors_crosscheck_lines")
-    answers = {label: {"family": family(r, s), "largest_step_s": steps[family(r, s)]["all"],
-                       "largest_step_crosscheck_lines_s": steps_crosscheck[family(r, s)]["all"],
-                       "step_at_target_from_fit_s": fits[family(r, s)]["step_at_target_s"]}
-               for label, r, s in QUESTIONS}
+    def answer(fam):
+        return {"family": fam, "largest_step_s": steps[fam]["all"],
+                "largest_step_crosscheck_lines_s": steps_crosscheck[fam]["all"],
+                "step_at_target_from_fit_s": fits[fam]["step_at_target_s"]}
+
+    answers = {label: answer(family(r, s)) for label, r, s in QUESTIONS}
+    answers.update({scheme: answer(family(None, scheme)) for scheme in HIGH_ORDER_SCHEMES})
     return {"scenario": "refined_300kmh", **MODELS[name], "spacing_hz": spacing, "dense_hz": dense_hz,
             "lines": int(lines.size), "configurations": rows, "fits": fits, "largest_steps": steps,
             "largest_steps_crosscheck_lines": steps_crosscheck, "answers": answers,
@@ -260,6 +271,11 @@ def markdown(results):
         out += table(["configuration", "h (s)", *names, "meets"],
                      [[row["family"], f"{row['step_s']:g}", *(cell(row["errors"][n]) for n in names),
                        "yes" if row["meets_target"] else "no"] for row in result["configurations"]])
+        out += ["", "The same at the cross-check's 5 Hz lines, the FD schemes alone (exact time derivatives):", ""]
+        out += table(["configuration", "h (s)", *names, "meets"],
+                     [[row["family"], f"{row['step_s']:g}", *(cell(row["errors_crosscheck_lines"][n]) for n in names),
+                       "yes" if meets(row["errors_crosscheck_lines"]) else "no"]
+                      for row in result["configurations"] if row["spectral_radius"] is None])
         for title, key in (("continuous in frequency", "largest_steps"),
                            ("at the cross-check's 5 Hz lines", "largest_steps_crosscheck_lines")):
             out += ["", f"Largest step of the list (s) meeting the target, {title}, per output and on all four:", ""]
@@ -296,13 +312,13 @@ def plot(result, path):
     plt = plotting.pyplot()
     fig, axes = plt.subplots(2, len(CHANNELS), figsize=(15, 7), sharex=True)
     styles = {0.9: ("-", "o"), 1.0: ("--", "s"), None: (":", "^")}
-    ticks = [1e6 * h for h in sorted(STEPS_S)]
+    ticks = [1e6 * h for h in sorted({*STEPS_S, *LARGE_STEPS_S})]
     for column, name in enumerate(CHANNELS):
         for fam in result["fits"]:
-            rows = [row for row in result["configurations"] if row["family"] == fam]
+            rows = sorted((row for row in result["configurations"] if row["family"] == fam), key=lambda row: row["step_s"])
             line, marker = styles[rows[0]["spectral_radius"]]
-            style = {"color": "C0" if rows[0]["scheme"] == "gl" else "C3", "ls": line, "marker": marker, "ms": 4,
-                     "mfc": "none", "label": fam}
+            style = {"color": COLOURS[rows[0]["scheme"]], "ls": line, "marker": marker, "ms": 4, "mfc": "none",
+                     "label": fam}
             steps = [1e6 * row["step_s"] for row in rows]
             axes[0, column].loglog(steps, [100 * row["errors"][name]["magnitude"] for row in rows], **style)
             axes[1, column].loglog(steps, [row["errors"][name]["phase_deg"] for row in rows], **style)
@@ -338,7 +354,8 @@ def main(argv=None):
         results[name] = study(name, args.spacing, args.dense, args.jobs)
         plot(results[name], args.out / f"step_accuracy_{name}.png")
         print(f"{name}: {results[name]['answers']} ({results[name]['wall_time_s']:.0f} s)", flush=True)
-    summary = {"target": list(TARGET), "f_max_hz": F_MAX_HZ, "steps_s": list(STEPS_S), "significant": SIGNIFICANT,
+    summary = {"target": list(TARGET), "f_max_hz": F_MAX_HZ, "steps_s": list(STEPS_S),
+               "large_steps_s": list(LARGE_STEPS_S), "significant": SIGNIFICANT,
                "models": results, "wall_time_s": time.perf_counter() - started}
     write_json(args.out / "step_accuracy.json", summary)
     (args.out / "step_accuracy.md").write_text(markdown(results))
