@@ -1,7 +1,8 @@
 """``cvts-mbs modes rail|wheelset``: compute (or load from the cache) a modal basis, write it and a summary.
 
-The basis goes to ``--out`` (HDF5, `ModalBasis.save`), a JSON summary to ``--json``: frequencies
-(Hz, ascending), mode classes, number of DOFs, section/material data, wall time, cache status.
+The basis goes to ``--out`` (HDF5, `ModalBasis.save`; optional for the wheelset), a JSON summary to
+``--json``: frequencies (Hz, ascending), mode classes, number of DOFs, section/material data, wall time,
+cache status. A wheelset comes from ``--vehicle`` (a name or a path) or ``--model-file`` (a path).
 """
 
 import time
@@ -16,6 +17,10 @@ from .rails import load_rail
 from .wheelset import load_wheelset, wheelset_basis
 
 
+#: The wheelset of ``modes wheelset`` without --vehicle or --model-file (Zhai's).
+DEFAULT_WHEELSET = "wheelset_highspeed"
+
+
 def _positions(text):
     """'0.3,0.9,1.5' -> [0.3, 0.9, 1.5] (railpad centres, m)."""
     try:
@@ -24,11 +29,12 @@ def _positions(text):
         raise InputError(f"--pad-positions: must be comma-separated numbers (m), got {text!r}") from None
 
 
-def _add_common(parser):
+def _add_common(parser, out_required=True):
     request = parser.add_mutually_exclusive_group()
     request.add_argument("--n-modes", type=int, help="number of modes (lowest first)")
     request.add_argument("--f-max", type=float, metavar="HZ", help="all modes up to this frequency, Hz")
-    parser.add_argument("--out", type=Path, required=True, help="modal basis file to write (HDF5)")
+    parser.add_argument("--out", type=Path, required=out_required,
+                        help="modal basis file to write (HDF5)" + ("" if out_required else "; optional"))
     parser.add_argument("--json", type=Path, required=True, metavar="SUMMARY", help="JSON summary to write")
     parser.add_argument("--cache-dir", type=Path, help="cache directory (default $CVTS_MBS_CACHE or ~/.cache/cvts-mbs)")
     parser.add_argument("--no-cache", action="store_true", help="always recompute, do not read or write the cache")
@@ -59,11 +65,14 @@ def register(subparsers):
     kind = wheelset.add_mutually_exclusive_group(required=True)
     kind.add_argument("--elastic", dest="elastic", action="store_true", help="free-free modes of the elastic wheelset")
     kind.add_argument("--rigid", dest="elastic", action="store_false", help="rigid-body modes only")
-    wheelset.add_argument("--vehicle", default="wheelset_highspeed",
-                          help="wheelset file name in models/vehicles or a path (default wheelset_highspeed)")
+    source = wheelset.add_mutually_exclusive_group()
+    source.add_argument("--vehicle",
+                        help="wheelset file name in models/vehicles or a path (default wheelset_highspeed)")
+    source.add_argument("--model-file", type=Path, metavar="PATH",
+                        help="wheelset model file (.toml) to use instead of --vehicle")
     wheelset.add_argument("--element-size", type=float, default=0.02, metavar="M",
                           help="axle element size, m (default 0.02)")
-    _add_common(wheelset)
+    _add_common(wheelset, out_required=False)
     wheelset.set_defaults(func=run_wheelset)
 
 
@@ -84,14 +93,15 @@ def _build(args, builder, inputs, model_files):
         path = cache_file(builder, inputs, args.cache_dir, depends_on=model_files)
         hit = path.is_file()
         basis = cached_basis(builder, inputs, args.cache_dir, depends_on=model_files)
-    basis.save(args.out)
+    if args.out is not None:
+        basis.save(args.out)
     summary = {"body": basis.metadata.get("body"), "model": basis.metadata.get("model"),
                "frequencies_hz": basis.frequencies_hz, "mode_classes": basis.mode_classes,
                "n_modes": basis.n_modes, "n_dof": basis.metadata.get("n_dof"),
                "n_free_dof": basis.metadata.get("n_free_dof"),
                "node_sets": {name: int(index.size) for name, index in basis.node_sets.items()},
                "inputs": inputs, "input_hash": basis.metadata.get("input_hash"), "cache_hit": hit,
-               "out": str(args.out), "wall_time_s": time.perf_counter() - start}
+               "out": None if args.out is None else str(args.out), "wall_time_s": time.perf_counter() - start}
     return basis, summary
 
 
@@ -124,12 +134,25 @@ def run_rail(args):
     write_json(args.json, summary)
 
 
+def _wheelset_file(args):
+    """The wheelset the request names: ``--model-file`` (a path that must exist) or ``--vehicle``."""
+    path = args.model_file
+    if path is None:
+        return args.vehicle or DEFAULT_WHEELSET
+    if not path.is_file():
+        raise InputError(f"--model-file: not found: {path}")
+    if path.suffix != ".toml":
+        raise InputError(f"--model-file: must be a .toml file, got {path}")
+    return str(path)
+
+
 def run_wheelset(args):
     """``cvts-mbs modes wheelset``."""
-    inputs = {"vehicle": args.vehicle, "elastic": args.elastic, "element_size_m": args.element_size,
+    vehicle = _wheelset_file(args)
+    inputs = {"vehicle": vehicle, "elastic": args.elastic, "element_size_m": args.element_size,
               "n_modes": args.n_modes, "f_max_hz": args.f_max}
-    wheelset = load_wheelset(args.vehicle)
-    basis, summary = _build(args, wheelset_basis, inputs, [resolve_model_file(args.vehicle, "vehicles")])
+    wheelset = load_wheelset(vehicle)
+    basis, summary = _build(args, wheelset_basis, inputs, [resolve_model_file(vehicle, "vehicles")])
     poisson_ratio = wheelset.youngs_modulus_Pa / (2 * wheelset.shear_modulus_Pa) - 1
     summary["section"] = {"E": wheelset.youngs_modulus_Pa, "nu": poisson_ratio, "rho": wheelset.density_kg_m3,
                           "kappa": wheelset.shear_coefficient, "stations": wheelset.stations_m,
