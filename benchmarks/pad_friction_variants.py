@@ -32,7 +32,7 @@ from cvts_mbs.exudyn_adapter import integrate_coupled  # noqa: E402
 from cvts_mbs.io import write_json  # noqa: E402
 from cvts_mbs.model import build_model, load_scenario, static_equilibrium  # noqa: E402
 from cvts_mbs.solvers import time_domain as td  # noqa: E402
-from cvts_mbs.solvers.cli import random_profile  # noqa: E402
+from cvts_mbs.simulation import random_profile  # noqa: E402
 
 STEP = 1e-5
 #: Fade-in of the random profile, s (short: the run is short).

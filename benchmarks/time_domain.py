@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 from cvts_mbs.io import write_json  # noqa: E402
 from cvts_mbs.model import build_model, load_scenario, static_equilibrium  # noqa: E402
 from cvts_mbs.solvers import time_domain as td  # noqa: E402
-from cvts_mbs.solvers.cli import random_profile  # noqa: E402
+from cvts_mbs.simulation import random_profile  # noqa: E402
 
 STEP = 1e-5
 SPECTRAL_RADIUS = 0.9

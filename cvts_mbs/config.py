@@ -1,10 +1,6 @@
-"""Reading model files (TOML) with field-by-field validation.
+"""Finding and parsing model files (TOML): the model-file library and one-line errors for unreadable files.
+Their contents are validated by `cvts_mbs.spec`."""
 
-Every field read through `field` is checked by a rule from `cvts_mbs.checks`; a missing file,
-a missing field or a bad value raises `InputError` naming the file and the dotted field.
-"""
-
-import difflib
 import tomllib
 from pathlib import Path
 
@@ -51,34 +47,3 @@ def read_toml(path):
         raise InputError(f"{path}: invalid TOML: {exc}") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-
-
-def check_keys(table, known, *, source="", table_name=""):
-    """Raise `InputError` for the first key of ``table`` not in ``known``, naming ``table_name.key`` and the
-    closest known key, e.g. ``refined.toml: options.rail_modle: unknown key (did you mean rail_model?)``.
-
-    A ``table_name`` whose value is not a table is reported as such. Returns ``table``.
-    """
-    dotted = f"{table_name}." if table_name else ""
-    if not isinstance(table, dict):
-        raise InputError(f"{source}{table_name}: must be a table ([{table_name}]), got {table!r}")
-    for key in table:
-        if key not in known:
-            close = difflib.get_close_matches(str(key), sorted(known), n=1)
-            hint = f"did you mean {close[0]}?" if close else f"known: {', '.join(sorted(known))}"
-            raise InputError(f"{source}{dotted}{key}: unknown key ({hint})")
-    return table
-
-
-def field(table, dotted, rule=None, *, source="", default=...):
-    """Value at ``dotted`` ('material.youngs_modulus_Pa') checked with ``rule(name, value)``."""
-    value = table
-    for key in dotted.split("."):
-        if not isinstance(value, dict) or key not in value:
-            if default is not ...:
-                return default
-            raise InputError(f"{source}{dotted}: required field is missing")
-        value = value[key]
-    if rule is None:
-        return value
-    return rule(f"{source}{dotted}", value)

@@ -23,7 +23,7 @@ import scipy.signal
 import scipy.stats
 
 from .errors import SolverError
-from .excitation import german_high_speed_spectrum, sample_profile
+from .excitation import sample_profile
 from .model import static_equilibrium
 from .solvers.frequency import solve_frequency
 from .solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, FADE_IN_S, simulate
@@ -143,7 +143,7 @@ def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=No
     -------
     dict : name -> (n_lines, k) complex FRFs per metre of irregularity at wheel 1
     """
-    spectrum = german_high_speed_spectrum("vertical", "low", wavelength_band_m=model.scenario.wavelength_band_m)
+    spectrum = model.scenario.irregularity_spectrum()
     static_equilibrium(model)
     frf = solve_frequency(model, lines_hz, spectrum, friction=False, dt=step_s, spectral_radius=spectral_radius,
                           scheme=scheme).frf
@@ -294,8 +294,7 @@ def random_crosscheck(model, step_s, duration_s, friction, contact, seed=1, reso
         If the time-domain run stops early.
     """
     scenario = model.scenario
-    spectrum = german_high_speed_spectrum("vertical", scenario.irregularity_level,
-                                          wavelength_band_m=scenario.wavelength_band_m)
+    spectrum = scenario.irregularity_spectrum()
     length = max(scenario.speed_m_s * duration_s + np.max(model.wheel_lags_m) + 1.0, scenario.wavelength_band_m[1])
     profile = sample_profile(spectrum, length, scenario.wavelength_band_m[0] / 10, seed=seed)
     result = simulate(model, FADE_IN_S + duration_s, step_s, profile=profile, friction=friction, contact=contact,

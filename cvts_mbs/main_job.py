@@ -127,7 +127,7 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     from .io import check_outputs
     from .model import load_scenario
     from .plotting import TIME_HISTORY_FILES
-    from .solvers.cli import simulation_options
+    from .simulation import simulation_options
     from .solvers.time_domain import FADE_IN_S
 
     short = scenario is None
@@ -138,8 +138,6 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
                            support=support)
     if adjust is not None:
         loaded = adjust(loaded)
-    if loaded.excitation != "german_high_speed":
-        raise InputError(f"excitation: only german_high_speed is supported, got {loaded.excitation!r}")
     table_duration = None if short else loaded.simulation.get("duration_s")
     options = simulation_options(loaded, duration_s if duration_s is not None else
                                  (lengths.duration_s if table_duration is None else None), step_s)
@@ -227,13 +225,11 @@ class _Job:
         self.summary["static_wheel_load_N"] = float(np.mean(static.wheel_loads_N))
 
     def frequency(self):
-        from .excitation import german_high_speed_spectrum
         from .results import write_frequency_results
         from .solvers.frequency import solve_frequency
 
         scenario = self.scenario
-        self.spectrum = german_high_speed_spectrum("vertical", scenario.irregularity_level,
-                                                   wavelength_band_m=scenario.wavelength_band_m)
+        self.spectrum = scenario.irregularity_spectrum()
         low, high = scenario.frequency_band_hz
         freq = np.arange(low, high + 0.5 * scenario.frequency_step_hz, scenario.frequency_step_hz)
         self.freq_result = result = solve_frequency(self.model, freq, self.spectrum, friction=True)
@@ -250,7 +246,7 @@ class _Job:
     def time_domain(self):
         from . import plotting
         from .results import write_time_results
-        from .solvers.cli import random_profile, time_summary
+        from .simulation import random_profile, time_summary
         from .solvers.time_domain import FADE_IN_S, simulate
 
         options = self.options

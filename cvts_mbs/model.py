@@ -29,31 +29,14 @@ import dataclasses
 import numpy as np
 import scipy.sparse as sp
 
-from . import checks
-from .config import check_keys, field, read_toml, resolve_model_file
 from .elements.contact import HertzContact, hertz_coefficient
 from .elements.fractional import FractionalZener
 from .elements.friction import BergFriction
-from .elements.rubber import RubberElement, load_rubber_element
+from .elements.rubber import RubberElement
 from .errors import InputError, SolverError
-from .modal.wheelset import load_wheelset
-from .vehicle import GRAVITY_M_S2, Vehicle, load_vehicle
-
-RAIL_MODELS = ("solid", "beam")
-WHEELSET_MODELS = ("elastic", "rigid")
-SUPPORTS = ("surface", "point")
-SCENARIO_KEYS = {"name", "vehicle", "track", "rail", "excitation", "options", "running", "contact",
-                 "irregularity", "frequency", "description", "simulation", "defects"}
-#: Keys of the scenario tables that `load_scenario` reads (``[simulation]`` and ``[[defects]]`` are checked by
-#: the time-domain tools).
-SCENARIO_TABLE_KEYS = {
-    "options": {"rail_model", "wheelset_model", "support", "wheelset_modes_f_max_hz"},
-    "running": {"speed_km_h"},
-    "contact": {"tread"},
-    "irregularity": {"level", "wavelength_min_m", "wavelength_max_m"},
-    "frequency": {"f_min_hz", "f_max_hz", "step_hz"},
-}
-
+from .excitation.spectra import GermanSpectrumModel, german_high_speed_spectrum
+from .spec import ModelSpec, load_spec, read_track
+from .vehicle import GRAVITY_M_S2, Vehicle
 
 @dataclasses.dataclass(frozen=True)
 class Track:
@@ -73,6 +56,12 @@ class Track:
     end_damper_zone_m: float = 0.0
     end_damper_spacing_m: float = 0.1575
     end_damper_max_N_s_m: float = 0.0
+
+    @classmethod
+    def from_spec(cls, spec):
+        """From a track file's spec (`cvts_mbs.spec.TrackFile`)."""
+        values = spec.model_dump(exclude={"file", "pad_element"})
+        return cls(pad=RubberElement.from_spec(spec.pad_element), **values)
 
     @property
     def rail_length_m(self):
@@ -100,17 +89,20 @@ class Track:
 
 @dataclasses.dataclass(frozen=True)
 class Scenario:
-    """A validated scenario: the model files it composes and the running conditions.
+    """A scenario for the solvers: its validated description ``spec`` (`cvts_mbs.spec.ModelSpec`) and the model
+    objects built from it (vehicle, track with its pad law, the irregularity spectrum's constants).
 
-    ``simulation`` is the scenario's ``[simulation]`` table and ``defects`` its ``[[defects]]`` tables, as
-    written (the time-domain tools validate them: `cvts_mbs.excitation.defects`).
+    ``rail`` names the rail file (the modal bases read its section and outline by this name); ``simulation``
+    holds the ``[simulation]`` entries given, ``defects`` the ``[[defects]]`` tables as written (both validated
+    by the spec).
     """
 
+    spec: ModelSpec
     name: str
     vehicle: Vehicle
     track: Track
     rail: str
-    excitation: str
+    excitation: GermanSpectrumModel
     rail_model: str
     wheelset_model: str
     support: str
@@ -125,72 +117,36 @@ class Scenario:
     simulation: dict = dataclasses.field(default_factory=dict)
     defects: tuple = ()
 
+    @classmethod
+    def from_spec(cls, spec):
+        """The scenario of a `ModelSpec`."""
+        options, irregularity, frequency = spec.options, spec.irregularity, spec.frequency
+        return cls(spec=spec, name=spec.name, vehicle=Vehicle.from_spec(spec.vehicle), track=Track.from_spec(spec.track),
+                   rail=spec.rail.file or spec.rail.name, excitation=GermanSpectrumModel.from_spec(spec.excitation),
+                   rail_model=options.rail_model, wheelset_model=options.wheelset_model, support=options.support,
+                   wheelset_modes_f_max_hz=options.wheelset_modes_f_max_hz, speed_m_s=spec.speed_m_s,
+                   tread=spec.contact.tread, irregularity_level=irregularity.level,
+                   wavelength_band_m=(irregularity.wavelength_min_m, irregularity.wavelength_max_m),
+                   frequency_band_hz=(frequency.f_min_hz, frequency.f_max_hz), frequency_step_hz=frequency.step_hz,
+                   source_file=str(spec.source_file or spec.file or spec.name),
+                   simulation=spec.simulation.model_dump(exclude_none=True), defects=spec.defects)
+
+    def irregularity_spectrum(self):
+        """The vertical German high-speed spectrum of the scenario's level and wavelength band."""
+        return german_high_speed_spectrum("vertical", self.irregularity_level, wavelength_band_m=self.wavelength_band_m,
+                                          model=self.excitation)
+
 
 def load_track(name_or_path):
-    """Read and validate a track file from ``models/tracks``."""
-    path = resolve_model_file(name_or_path, "tracks")
-    data = read_toml(path)
-    src = f"{path.name}: "
-
-    def get(key, rule=checks.positive):
-        return field(data, key, rule, source=src)
-
-    n_pads = get("n_pads")
-    pad_stations = get("pad_stations")
-    for key, value in (("n_pads", n_pads), ("pad_stations", pad_stations)):
-        if value != int(value):
-            raise InputError(f"{src}{key}: must be a whole number, got {value!r}")
-    pad, _ = load_rubber_element(field(data, "pad_element", source=src))
-    return Track(name=str(field(data, "name", source=src)), pad=pad,
-                 pad_spacing_m=float(get("pad_spacing_m")), n_pads=int(n_pads),
-                 pad_length_m=float(get("pad_length_m")), pad_stations=int(pad_stations),
-                 rail_damping_ratio=float(get("rail_damping_ratio", checks.non_negative)),
-                 rail_modes_f_max_hz=float(get("rail_modes_f_max_hz")),
-                 beam_rail_modes_f_max_hz=float(get("beam_rail_modes_f_max_hz")),
-                 rail_section_size_m=float(get("rail_section_size_m")),
-                 rail_element_size_m=float(get("rail_element_size_m")),
-                 end_damper_zone_m=float(get("end_damper_zone_m", checks.non_negative)),
-                 end_damper_spacing_m=float(get("end_damper_spacing_m")),
-                 end_damper_max_N_s_m=float(get("end_damper_max_N_s_m", checks.non_negative)))
+    """A track file from ``models/tracks`` (or a path) as a `Track`."""
+    return Track.from_spec(read_track(name_or_path))
 
 
-def load_scenario(path, rail_model=None, wheelset_model=None, support=None):
-    """Read and validate a scenario file; the keyword options override its ``[options]``."""
-    path = resolve_model_file(path, "scenarios")
-    data = read_toml(path)
-    src = f"{path.name}: "
-    check_keys(data, SCENARIO_KEYS, source=src)
-    for table, known in SCENARIO_TABLE_KEYS.items():
-        if table in data:
-            check_keys(data[table], known, source=src, table_name=table)
-    options = {"rail_model": (rail_model, RAIL_MODELS), "wheelset_model": (wheelset_model, WHEELSET_MODELS),
-               "support": (support, SUPPORTS)}
-    chosen = {key: checks.choice(f"{src}options.{key}" if given is None else key,
-                                 field(data, f"options.{key}", source=src) if given is None else given, valid)
-              for key, (given, valid) in options.items()}
-    speed = float(field(data, "running.speed_km_h", checks.positive, source=src)) / 3.6
-    band = (float(field(data, "irregularity.wavelength_min_m", checks.positive, source=src)),
-            float(field(data, "irregularity.wavelength_max_m", checks.positive, source=src)))
-    if not band[0] < band[1]:
-        raise InputError(f"{src}irregularity.wavelength_min_m: must be smaller than wavelength_max_m, got {band}")
-    freq = (float(field(data, "frequency.f_min_hz", checks.positive, source=src)),
-            float(field(data, "frequency.f_max_hz", checks.positive, source=src)))
-    if not freq[0] < freq[1]:
-        raise InputError(f"{src}frequency.f_min_hz: must be smaller than f_max_hz, got {freq}")
-    return Scenario(
-        name=str(field(data, "name", source=src)),
-        vehicle=load_vehicle(field(data, "vehicle", source=src)),
-        track=load_track(field(data, "track", source=src)),
-        rail=str(field(data, "rail", source=src)),
-        excitation=str(field(data, "excitation", source=src)),
-        wheelset_modes_f_max_hz=float(field(data, "options.wheelset_modes_f_max_hz", checks.positive, source=src,
-                                            default=7500.0)),
-        speed_m_s=speed, tread=str(field(data, "contact.tread", source=src, default="conical")),
-        irregularity_level=str(field(data, "irregularity.level", source=src, default="low")),
-        wavelength_band_m=band, frequency_band_hz=freq,
-        frequency_step_hz=float(field(data, "frequency.step_hz", checks.positive, source=src, default=1.0)),
-        simulation=dict(data.get("simulation", {})), defects=tuple(dict(d) for d in data.get("defects", [])),
-        source_file=str(path), **chosen)
+def load_scenario(path, rail_model=None, wheelset_model=None, support=None, **overrides):
+    """A scenario file (name in ``models/scenarios``, path, or `ModelSpec` dict) as a `Scenario`; the keywords
+    override its ``[options]``, ``overrides`` any key by its dotted name (`cvts_mbs.spec.load_spec`)."""
+    return Scenario.from_spec(load_spec(path, rail_model=rail_model, wheelset_model=wheelset_model, support=support,
+                                        **overrides))
 
 
 @dataclasses.dataclass
@@ -300,9 +256,11 @@ def rail_model_files(scenario):
     """The model files the rail basis is built from (their contents enter its cache key): the rail file
     (material, section), and for the solid rail the cross-section outline."""
     from .modal.profiles import profile_path
-    from .modal.rails import load_rail
 
-    files = [load_rail(scenario.rail).source_file]
+    if scenario.spec.rail.source_file is None:
+        raise InputError("rail: the rail bases read the rail file by its name; a rail table given inline or changed "
+                         "by an override is not supported")
+    files = [scenario.spec.rail.source_file]
     if scenario.rail_model == "solid":
         files.append(str(profile_path(scenario.rail)))
     return files
@@ -313,11 +271,11 @@ def wheelset_basis_for(scenario, cache_dir=None):
     from .modal.cache import cached_basis
     from .modal.wheelset import wheelset_basis
 
-    inputs = dict(vehicle=scenario.vehicle.wheelset, elastic=scenario.wheelset_model == "elastic")
+    table = scenario.spec.vehicle.wheelset.model_dump(mode="json", exclude={"file"}, exclude_none=True)
+    inputs = dict(vehicle=table, elastic=scenario.wheelset_model == "elastic")
     if scenario.wheelset_model == "elastic":
         inputs["f_max_hz"] = scenario.wheelset_modes_f_max_hz
-    files = [load_wheelset(scenario.vehicle.wheelset).source_file]
-    return cached_basis(wheelset_basis, inputs, cache_dir, depends_on=files)
+    return cached_basis(wheelset_basis, inputs, cache_dir)
 
 
 def _modal_gravity(basis, name):
@@ -358,10 +316,8 @@ def rail_weight_per_pad_N(scenario):
     """Weight of one rail shared equally by its pads, m' g L / n_pads, N: the rail's self-weight, lumped
     at the pad nodes (with their shares), where its load path ends. (Spread along the rail instead, it
     would add a bending between the pads of m' g d^4 / (384 EI) ~ 3 nm.)"""
-    from .modal.rails import load_rail
-
     track = scenario.track
-    return load_rail(scenario.rail).mass_per_length_kg_m * GRAVITY_M_S2 * track.rail_length_m / track.n_pads
+    return scenario.spec.rail.section.mass_per_length_kg_m * GRAVITY_M_S2 * track.rail_length_m / track.n_pads
 
 
 def _scaled_element(element, shares):
@@ -431,7 +387,7 @@ def build_model(scenario, cache_dir=None):
         contact_entries.append((k, blocks[f"rail_{side}"], rail_top[j]))
         contact_entries.append((k, blocks[f"wheelset_{j}"], -wheel[side]))
     contacts = rows_matrix(contact_entries, 8)
-    radius = load_wheelset(vehicle.wheelset).wheel_radius_m
+    radius = scenario.spec.vehicle.wheelset.geometry.wheel_radius_m
 
     mass = np.ones(n_q)
     mass[vehicle_block] = np.diag(vehicle.mass_matrix())
@@ -440,7 +396,7 @@ def build_model(scenario, cache_dir=None):
     omega_w, omega_r = wheelset.omega_rad_s, rail.omega_rad_s
     modal_k = np.zeros(n_q)
     modal_c = np.zeros(n_q)
-    wheelset_damping = load_wheelset(vehicle.wheelset).modal_damping_ratio
+    wheelset_damping = scenario.spec.vehicle.wheelset.axle.modal_damping_ratio
     for j in range(4):
         modal_k[blocks[f"wheelset_{j}"]] = omega_w**2
         modal_c[blocks[f"wheelset_{j}"]] = 2 * wheelset_damping * omega_w

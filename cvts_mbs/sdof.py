@@ -12,6 +12,7 @@ the last whole periods, and compared with K*(omega) of Eq. 27 (continuous and di
 import argparse
 import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -174,14 +175,13 @@ def register(subparsers):
 
 
 def run_command(args):
-    from .config import resolve_model_file
     from .io import check_outputs
 
-    element, data = load_rubber_element(args.element)
+    element, spec = load_rubber_element(args.element)
     if not args.friction:
         element = RubberElement(element.zener, None)
-    defaults = data.get("sdof", {})
-    source = f"{resolve_model_file(args.element, 'elements').name}: sdof."
+    defaults = spec.sdof.model_dump() if spec.sdof else {}
+    source = f"{Path(spec.source_file).name}: sdof."
 
     def value(flag, given, key, default):
         """(name, value) of a flag, else of the element file's [sdof] entry, else the default; > 0."""

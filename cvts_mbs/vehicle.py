@@ -14,9 +14,7 @@ import dataclasses
 
 import numpy as np
 
-from . import checks
-from .config import field, read_toml, resolve_model_file
-from .elements.rubber import RubberElement, load_rubber_element
+from .elements.rubber import RubberElement
 
 VEHICLE_DOFS = ("car_z", "car_pitch", "car_roll", "bogie1_z", "bogie1_pitch", "bogie1_roll",
                 "bogie2_z", "bogie2_pitch", "bogie2_roll")
@@ -54,6 +52,25 @@ class Vehicle:
     bogie_above_primary_m: float
     primary: RubberElement
     wheelset: str
+
+    @classmethod
+    def from_spec(cls, spec):
+        """From a vehicle file's spec (`cvts_mbs.spec.VehicleFile`); ``wheelset`` is its wheelset file's reference."""
+        car, bogie, geometry = spec.car_body, spec.bogie, spec.geometry
+        secondary = spec.secondary_suspension
+        return cls(
+            name=spec.name, car_mass_kg=car.mass_kg, car_roll_inertia_kg_m2=car.roll_inertia_kg_m2,
+            car_pitch_inertia_kg_m2=car.pitch_inertia_kg_m2, bogie_mass_kg=bogie.mass_kg,
+            bogie_roll_inertia_kg_m2=bogie.roll_inertia_kg_m2, bogie_pitch_inertia_kg_m2=bogie.pitch_inertia_kg_m2,
+            secondary_stiffness_N_m=secondary.vertical_stiffness_N_m,
+            secondary_damping_N_s_m=secondary.vertical_damping_N_s_m,
+            secondary_longitudinal_stiffness_N_m=secondary.longitudinal_stiffness_N_m,
+            primary_longitudinal_stiffness_N_m=spec.primary_suspension.longitudinal_stiffness_N_m,
+            half_bogie_spacing_m=geometry.half_bogie_spacing_m, half_wheelbase_m=geometry.half_wheelbase_m,
+            secondary_half_span_m=geometry.secondary_half_span_m, primary_half_span_m=geometry.primary_half_span_m,
+            car_body_above_secondary_m=geometry.car_body_above_secondary_m,
+            secondary_above_bogie_m=geometry.secondary_above_bogie_m, bogie_above_primary_m=geometry.bogie_above_primary_m,
+            primary=RubberElement.from_spec(spec.primary_element), wheelset=spec.wheelset.file or spec.wheelset.name)
 
     @property
     def bogie_positions_m(self):
@@ -126,37 +143,7 @@ class Vehicle:
 
 
 def load_vehicle(name_or_path="highspeed_passenger"):
-    """Read and validate a vehicle file from ``models/vehicles`` (or a path)."""
-    path = resolve_model_file(name_or_path, "vehicles")
-    data = read_toml(path)
-    src = f"{path.name}: "
+    """A vehicle file from ``models/vehicles`` (or a path) as a `Vehicle`."""
+    from .spec import read_vehicle
 
-    def positive(dotted):
-        return float(field(data, dotted, checks.positive, source=src))
-
-    def non_negative(dotted):
-        return float(field(data, dotted, checks.non_negative, source=src))
-
-    primary, _ = load_rubber_element(field(data, "primary_element", source=src))
-    return Vehicle(
-        name=str(field(data, "name", source=src)),
-        car_mass_kg=positive("car_body.mass_kg"),
-        car_roll_inertia_kg_m2=positive("car_body.roll_inertia_kg_m2"),
-        car_pitch_inertia_kg_m2=positive("car_body.pitch_inertia_kg_m2"),
-        bogie_mass_kg=positive("bogie.mass_kg"),
-        bogie_roll_inertia_kg_m2=positive("bogie.roll_inertia_kg_m2"),
-        bogie_pitch_inertia_kg_m2=positive("bogie.pitch_inertia_kg_m2"),
-        secondary_stiffness_N_m=positive("secondary_suspension.vertical_stiffness_N_m"),
-        secondary_damping_N_s_m=non_negative("secondary_suspension.vertical_damping_N_s_m"),
-        secondary_longitudinal_stiffness_N_m=non_negative("secondary_suspension.longitudinal_stiffness_N_m"),
-        primary_longitudinal_stiffness_N_m=non_negative("primary_suspension.longitudinal_stiffness_N_m"),
-        half_bogie_spacing_m=positive("geometry.half_bogie_spacing_m"),
-        half_wheelbase_m=positive("geometry.half_wheelbase_m"),
-        secondary_half_span_m=positive("geometry.secondary_half_span_m"),
-        primary_half_span_m=positive("geometry.primary_half_span_m"),
-        car_body_above_secondary_m=non_negative("geometry.car_body_above_secondary_m"),
-        secondary_above_bogie_m=non_negative("geometry.secondary_above_bogie_m"),
-        bogie_above_primary_m=non_negative("geometry.bogie_above_primary_m"),
-        primary=primary,
-        wheelset=str(field(data, "wheelset", source=src)),
-    )
+    return Vehicle.from_spec(read_vehicle(name_or_path))

@@ -15,7 +15,7 @@ from cvts_mbs.elements.friction import BergFriction
 from cvts_mbs.excitation import FreshWheelFlat
 from cvts_mbs.model import build_model, load_scenario, static_equilibrium
 from cvts_mbs.solvers import kernels
-from cvts_mbs.solvers.cli import random_profile
+from cvts_mbs.simulation import random_profile
 from cvts_mbs.solvers.time_domain import simulate
 from cvts_mbs.solvers.track import TrackSubstructure, generalized_alpha_constants, pad_coupling
 

@@ -234,6 +234,12 @@ def small_scenario(folder):
                      ('rail_model = "solid"', 'rail_model = "beam"'), ('support = "surface"', 'support = "point"')]:
         text = text.replace(old, new)
     (folder / "small.toml").write_text(text)
+    return load_small(folder)
+
+
+def load_small(folder):
+    """The scenario that `small_scenario` wrote into ``folder``, read again (a loaded scenario is a snapshot of its
+    files: an edit shows in the next load)."""
     scenario = load_scenario(folder / "small.toml")
     track = dataclasses.replace(scenario.track, n_pads=16, beam_rail_modes_f_max_hz=1500.0)
     return dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=1500.0)
@@ -257,19 +263,19 @@ def test_an_edited_model_file_rebuilds_the_cached_basis(tmp_path):
     assert len(list(cache.glob("*.h5"))) == 2
     # a stiffer rail (E x 1.21): bending frequencies up by ~ sqrt(1.21) = 1.1 (less where shear counts)
     edit(tmp_path / "rail.toml", "youngs_modulus_Pa", 1.21)
-    stiffer = rail_basis(scenario, cache)
+    stiffer = rail_basis(load_small(tmp_path), cache)
     assert len(list(cache.glob("*.h5"))) == 3
     ratio = stiffer.frequencies_hz[0] / rail.frequencies_hz[0]
     assert 1.05 < ratio < 1.11
     # a lighter rail (density and mass per length x 0.81): frequencies up again
     edit(tmp_path / "rail.toml", "density_kg_m3", 0.81)
     edit(tmp_path / "rail.toml", "mass_per_length_kg_m", 0.81)
-    lighter = rail_basis(scenario, cache)
+    lighter = rail_basis(load_small(tmp_path), cache)
     assert lighter.frequencies_hz[0] > 1.05 * stiffer.frequencies_hz[0]
     # the wheelset file: a stiffer axle raises the first elastic mode
     edit(tmp_path / "wheelset.toml", "youngs_modulus_Pa", 1.21)
     elastic = np.flatnonzero(np.array(wheelset.mode_classes) != "rigid_body")[0]
-    stiffer_axle = wheelset_basis_for(scenario, cache)
+    stiffer_axle = wheelset_basis_for(load_small(tmp_path), cache)
     assert stiffer_axle.frequencies_hz[elastic] > 1.03 * wheelset.frequencies_hz[elastic]
     assert len(list(cache.glob("*.h5"))) == 5
 

@@ -54,7 +54,7 @@ from cvts_mbs.modal.rails import load_rail
 from cvts_mbs.modal.wheelset import load_wheelset
 from cvts_mbs.model import build_model, load_scenario
 from cvts_mbs.results import write_time_results
-from cvts_mbs.solvers.cli import FD_SCHEME_CHOICES, INTEGRATOR_CHOICES, simulation_options, time_summary
+from cvts_mbs.simulation import FD_SCHEME_CHOICES, INTEGRATOR_CHOICES, simulation_options, time_summary
 from cvts_mbs.solvers.time_domain import simulate
 
 SCENARIOS = ("wheel_flat_100kmh", "dipped_joint_200kmh")

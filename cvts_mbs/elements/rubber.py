@@ -8,9 +8,7 @@ import dataclasses
 
 import numpy as np
 
-from .. import checks
 from ..errors import InputError
-from ..config import field, read_toml, resolve_model_file
 from .fractional import FractionalZener
 from .friction import BergFriction
 
@@ -21,6 +19,13 @@ class RubberElement:
 
     zener: FractionalZener
     friction: BergFriction | None = None
+
+    @classmethod
+    def from_spec(cls, spec):
+        """From an element file's spec (`cvts_mbs.spec.ElementFile`): FD Zener + optional Berg friction."""
+        z, berg = spec.fractional_zener, spec.berg_friction
+        zener = FractionalZener(a=z.a_s_alpha, b=z.b_N_m, c=z.c_N_s_alpha_m, alpha=z.alpha)
+        return cls(zener, None if berg is None else BergFriction(berg.f_max_N, berg.x2_m))
 
     def scaled(self, factor):
         """The same element with every force divided among ``1/factor`` parts: stiffness-like
@@ -70,18 +75,8 @@ class RubberStepper:
 
 
 def load_rubber_element(name_or_path):
-    """Read an element file from ``models/elements`` (FD Zener + optional Berg friction)."""
-    path = resolve_model_file(name_or_path, "elements")
-    data = read_toml(path)
-    src = f"{path.name}: "
-    zener = FractionalZener(
-        a=field(data, "fractional_zener.a_s_alpha", checks.positive, source=src),
-        b=field(data, "fractional_zener.b_N_m", checks.positive, source=src),
-        c=field(data, "fractional_zener.c_N_s_alpha_m", checks.positive, source=src),
-        alpha=field(data, "fractional_zener.alpha", lambda n, v: checks.open_interval(n, v, 0, 1), source=src),
-    )
-    friction = None
-    if "berg_friction" in data:
-        friction = BergFriction(field(data, "berg_friction.f_max_N", checks.positive, source=src),
-                                field(data, "berg_friction.x2_m", checks.positive, source=src))
-    return RubberElement(zener, friction), data
+    """An element file from ``models/elements`` (or a path): the element and its `ElementFile` spec."""
+    from ..spec import read_element
+
+    spec = read_element(name_or_path)
+    return RubberElement.from_spec(spec), spec

@@ -21,7 +21,6 @@ import numpy as np
 from scipy.integrate import simpson
 
 from .. import checks
-from ..config import field, read_toml, resolve_model_file
 from ..errors import InputError
 
 #: Components of the German spectrum: (amplitude key in the model file, form, PSD units).
@@ -195,40 +194,21 @@ class GermanSpectrumModel:
     valid_wavelength_min_m: float
     source_file: str
 
+    @classmethod
+    def from_spec(cls, spec):
+        """From a German-spectrum file's spec (`cvts_mbs.spec.GermanSpectrumFile`)."""
+        return cls(**spec.constants.model_dump(),
+                   amplitudes_m_rad={level: table.model_dump() for level, table in spec.levels.items()},
+                   wavelength_band_m=(spec.band.wavelength_min_m, spec.band.wavelength_max_m),
+                   valid_wavelength_min_m=spec.band.valid_wavelength_min_m, source_file=str(spec.source_file or spec.file))
+
 
 def load_german_model(name_or_path="german_high_speed"):
-    """Read and validate a German-spectrum model file (a name in ``models/excitation`` or a path).
+    """A German-spectrum model file (a name in ``models/excitation``, a path, or its table as a dict) as a
+    `GermanSpectrumModel` (rules: `cvts_mbs.spec.GermanSpectrumFile`)."""
+    from ..spec import read_german_spectrum
 
-    Rules: all constants finite and > 0; Omega_r < Omega_s < Omega_c; the band shortest < longest;
-    where both "low" and "high" levels exist, every low amplitude is below the high one (labels
-    swapped otherwise).
-    """
-    path = resolve_model_file(name_or_path, "excitation")
-    data = read_toml(path)
-    src = f"{path.name}: "
-    positive = lambda name, v: float(checks.positive(name, v))  # noqa: E731
-    constants = {k: field(data, f"constants.{k}", positive, source=src)
-                 for k in ("omega_c_rad_m", "omega_r_rad_m", "omega_s_rad_m", "half_gauge_m")}
-    if not constants["omega_r_rad_m"] < constants["omega_s_rad_m"] < constants["omega_c_rad_m"]:
-        raise InputError(f"{src}constants: must satisfy omega_r_rad_m < omega_s_rad_m < omega_c_rad_m")
-    levels = field(data, "levels", source=src)
-    if not isinstance(levels, dict) or not levels:
-        raise InputError(f"{src}levels: must be a table of disturbance levels (e.g. levels.low)")
-    amplitudes = {level: {key: field(data, f"levels.{level}.{key}", positive, source=src)
-                          for key in ("A_v_m_rad", "A_a_m_rad", "A_g_m_rad")} for level in levels}
-    if "low" in amplitudes and "high" in amplitudes:
-        for key, low in amplitudes["low"].items():
-            if not low < amplitudes["high"][key]:
-                raise InputError(f"{src}levels.low.{key}: must be smaller than levels.high.{key} "
-                                 "(low/high labels swapped?)")
-    band = (field(data, "band.wavelength_min_m", positive, source=src),
-            field(data, "band.wavelength_max_m", positive, source=src))
-    if not band[0] < band[1]:
-        raise InputError(f"{src}band.wavelength_min_m: must be < band.wavelength_max_m")
-    return GermanSpectrumModel(**constants, amplitudes_m_rad=amplitudes, wavelength_band_m=band,
-                               valid_wavelength_min_m=field(data, "band.valid_wavelength_min_m",
-                                                            positive, source=src),
-                               source_file=str(path))
+    return GermanSpectrumModel.from_spec(read_german_spectrum(name_or_path))
 
 
 def german_high_speed_spectrum(component="vertical", level="low", wavelength_band_m=None,
@@ -243,15 +223,15 @@ def german_high_speed_spectrum(component="vertical", level="low", wavelength_ban
         Disturbance level in the model file, "low" or "high".
     wavelength_band_m : (float, float), optional
         (shortest, longest) wavelength in m; default the model file's band (the paper's 0.02-200 m).
-    model : str or path
-        Model file name in ``models/excitation`` or a path.
+    model : str, path or GermanSpectrumModel
+        Model file name in ``models/excitation`` or a path, or a `GermanSpectrumModel`.
 
     Returns
     -------
     GermanHighSpeedSpectrum
     """
     checks.choice("component", component, tuple(GERMAN_COMPONENTS))
-    constants = load_german_model(model)
+    constants = model if isinstance(model, GermanSpectrumModel) else load_german_model(model)
     checks.choice("level", level, tuple(constants.amplitudes_m_rad))
     band = constants.wavelength_band_m if wavelength_band_m is None else wavelength_band_m
     return GermanHighSpeedSpectrum(
@@ -307,14 +287,11 @@ class TabulatedRoughnessSpectrum(Spectrum):
 def load_roughness_spectrum(name_or_path="iso3095_rail_roughness_limit"):
     """Short-wave roughness spectrum from a model file of one-third octave band levels
     (default: the ISO 3095:2013 reference-track limit, wavelengths 3.15 mm - 0.4 m)."""
-    path = resolve_model_file(name_or_path, "excitation")
-    data = read_toml(path)
-    src = f"{path.name}: "
-    return TabulatedRoughnessSpectrum.from_third_octave_levels(
-        field(data, "spectrum.wavelength_m", checks.positive, source=src),
-        field(data, "spectrum.level_dB", checks.as_finite_array, source=src),
-        reference_m=field(data, "reference_roughness_m", checks.positive, source=src),
-        name=str(field(data, "name", source=src)))
+    from ..spec import read_roughness
+
+    spec = read_roughness(name_or_path)
+    return TabulatedRoughnessSpectrum.from_third_octave_levels(spec.spectrum.wavelength_m, spec.spectrum.level_dB,
+                                                               reference_m=spec.reference_roughness_m, name=spec.name)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -2,8 +2,6 @@
 
 import dataclasses
 
-from .. import checks
-from ..config import field, read_toml, resolve_model_file
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,6 +23,12 @@ class RailSection:
     shear_coefficient_lateral: float
     source_file: str
 
+    @classmethod
+    def from_spec(cls, spec):
+        """From a rail file's spec (`cvts_mbs.spec.RailFile`)."""
+        return cls(name=spec.name, **spec.material.model_dump(), **spec.section.model_dump(),
+                   source_file=str(spec.source_file or spec.file))
+
     @property
     def poisson_ratio(self):
         """nu = E / (2 G) - 1."""
@@ -32,18 +36,7 @@ class RailSection:
 
 
 def load_rail(name_or_path="chn60"):
-    """Read and validate a rail file (a name in ``models/rails`` or a path)."""
-    path = resolve_model_file(str(name_or_path).lower() if "/" not in str(name_or_path) else name_or_path, "rails")
-    data = read_toml(path)
-    src = f"{path.name}: "
-    positive = lambda name, v: float(checks.positive(name, v))  # noqa: E731
-    kappa = lambda name, v: float(checks.open_interval(name, v, 0.0, 1.0))  # noqa: E731
-    material = {k: field(data, f"material.{k}", positive, source=src)
-                for k in ("youngs_modulus_Pa", "shear_modulus_Pa", "density_kg_m3")}
-    section = {k: field(data, f"section.{k}", positive, source=src)
-               for k in ("mass_per_length_kg_m", "area_m2", "second_moment_vertical_m4",
-                         "second_moment_lateral_m4", "height_m", "foot_width_m", "head_width_m")}
-    shear = {k: field(data, f"section.{k}", kappa, source=src)
-             for k in ("shear_coefficient_vertical", "shear_coefficient_lateral")}
-    return RailSection(name=str(field(data, "name", source=src)), **material, **section, **shear,
-                       source_file=str(path))
+    """A rail file (a name in ``models/rails``, a path, or its table as a dict) as a `RailSection`."""
+    from ..spec import read_rail
+
+    return RailSection.from_spec(read_rail(name_or_path))

@@ -11,11 +11,11 @@ Fig. 3), index 1 the left side.
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
 from .. import checks
-from ..config import field, read_toml, resolve_model_file
 from ..errors import InputError
 from .basis import ModalBasis, input_hash
 from .beam import assemble_planar_beam, check_mode_request, frequencies_hz, lowest_modes, rigid_planar_modes
@@ -48,6 +48,27 @@ class WheelsetData:
     source_file: str
     modal_damping_ratio: float = 0.0
 
+    @classmethod
+    def from_spec(cls, spec):
+        """From a wheelset file's spec (`cvts_mbs.spec.WheelsetFile`); its ``totals``, where given, must equal the
+        parts' sums within `TOTALS_TOLERANCE`."""
+        axle, geometry = spec.axle, spec.geometry
+        wheelset = cls(
+            name=spec.name, youngs_modulus_Pa=axle.youngs_modulus_Pa, shear_modulus_Pa=axle.shear_modulus_Pa,
+            density_kg_m3=axle.density_kg_m3, shear_coefficient=axle.shear_coefficient, stations_m=axle.stations_m,
+            diameters_m=axle.diameters_m, wheel_mass_kg=spec.wheels.mass_kg,
+            wheel_diametral_inertia_kg_m2=spec.wheels.diametral_inertia_kg_m2, axle_box_mass_kg=spec.axle_boxes.mass_kg,
+            wheel_radius_m=geometry.wheel_radius_m, contact_half_distance_m=geometry.contact_half_distance_m,
+            journal_half_distance_m=geometry.journal_half_distance_m, source_file=str(spec.source_file or spec.file),
+            modal_damping_ratio=axle.modal_damping_ratio)
+        source = f"{Path(spec.source_file).name}: " if spec.source_file else ""
+        for key, actual in (("mass_kg", wheelset.total_mass_kg), ("roll_inertia_kg_m2", wheelset.roll_inertia_kg_m2)):
+            target = getattr(spec.totals, key)
+            if target is not None and abs(actual - target) > TOTALS_TOLERANCE * target:
+                raise InputError(f"{source}totals.{key}: the parts sum to {actual:.6g}, the file states {target:g} "
+                                 f"(tolerance {TOTALS_TOLERANCE:.0e})")
+        return wheelset
+
     def _segments(self):
         stations, diameters = np.array(self.stations_m), np.array(self.diameters_m)
         return stations[:-1], stations[1:], np.pi * diameters**2 / 4, np.pi * diameters**4 / 64
@@ -72,43 +93,10 @@ class WheelsetData:
 
 
 def load_wheelset(name_or_path="wheelset_highspeed"):
-    """Read and validate a wheelset file (a name in ``models/vehicles`` or a path)."""
-    path = resolve_model_file(name_or_path, "vehicles")
-    data = read_toml(path)
-    src = f"{path.name}: "
-    positive = lambda name, v: float(checks.positive(name, v))  # noqa: E731
-    get = lambda dotted, rule=positive, **kw: field(data, dotted, rule, source=src, **kw)  # noqa: E731
-    stations = get("axle.stations_m", checks.as_finite_array)
-    diameters = get("axle.diameters_m", checks.positive)
-    if stations.ndim != 1 or stations.size < 2 or np.any(np.diff(stations) <= 0):
-        raise InputError(f"{src}axle.stations_m: must be a strictly increasing list of >= 2 positions, "
-                         f"got {stations.tolist()}")
-    if diameters.shape != (stations.size - 1,):
-        raise InputError(f"{src}axle.diameters_m: needs one diameter per segment ({stations.size - 1}), "
-                         f"got {diameters.size}")
-    wheelset = WheelsetData(
-        name=str(get("name", None)),
-        youngs_modulus_Pa=get("axle.youngs_modulus_Pa"), shear_modulus_Pa=get("axle.shear_modulus_Pa"),
-        density_kg_m3=get("axle.density_kg_m3"),
-        shear_coefficient=get("axle.shear_coefficient", lambda n, v: float(checks.open_interval(n, v, 0.0, 1.0))),
-        stations_m=tuple(stations.tolist()), diameters_m=tuple(diameters.tolist()),
-        wheel_mass_kg=get("wheels.mass_kg"), wheel_diametral_inertia_kg_m2=get("wheels.diametral_inertia_kg_m2"),
-        axle_box_mass_kg=get("axle_boxes.mass_kg", lambda n, v: float(checks.non_negative(n, v))),
-        wheel_radius_m=get("geometry.wheel_radius_m"), contact_half_distance_m=get("geometry.contact_half_distance_m"),
-        journal_half_distance_m=get("geometry.journal_half_distance_m"), source_file=str(path),
-        modal_damping_ratio=get("axle.modal_damping_ratio", lambda n, v: float(checks.non_negative(n, v))))
-    for key, half in (("contact_half_distance_m", wheelset.contact_half_distance_m),
-                      ("journal_half_distance_m", wheelset.journal_half_distance_m)):
-        if not (stations[0] <= -half and half <= stations[-1]):
-            raise InputError(f"{src}geometry.{key}: +-{half:g} m must lie on the axle "
-                             f"[{stations[0]:g}, {stations[-1]:g}] m")
-    for key, target, actual in (("mass_kg", get("totals.mass_kg", default=None), wheelset.total_mass_kg),
-                                ("roll_inertia_kg_m2", get("totals.roll_inertia_kg_m2", default=None),
-                                 wheelset.roll_inertia_kg_m2)):
-        if target is not None and abs(actual - target) > TOTALS_TOLERANCE * target:
-            raise InputError(f"{src}totals.{key}: the parts sum to {actual:.6g}, the file states {target:g} "
-                             f"(tolerance {TOTALS_TOLERANCE:.0e})")
-    return wheelset
+    """A wheelset file (a name in ``models/vehicles``, a path, or its table as a dict) as `WheelsetData`."""
+    from ..spec import read_wheelset
+
+    return WheelsetData.from_spec(read_wheelset(name_or_path))
 
 
 def _mesh(wheelset, element_size_m):
@@ -165,7 +153,7 @@ def wheelset_basis(vehicle="wheelset_highspeed", elastic=True, element_size_m=0.
 
     Parameters
     ----------
-    vehicle : wheelset file name in ``models/vehicles`` or a path (see `load_wheelset`)
+    vehicle : wheelset file name in ``models/vehicles``, a path, or the file's table (dict) (see `load_wheelset`)
     elastic : True: free-free modes of the beam model, the two rigid-body modes included;
         False: the rigid wheelset, i.e. the two rigid-body modes only (from the same mass matrix)
     element_size_m : largest axle element length, m

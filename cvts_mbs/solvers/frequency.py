@@ -36,6 +36,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .. import checks
 from ..errors import InputError, SolverError
+from ..results import FrequencyResult
 
 #: Relative size below which an entry of G counts as no coupling between two rail modes.
 COUPLING_TOLERANCE = 1e-10
@@ -49,35 +50,6 @@ THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 
 SHAPE_RANK_TOLERANCE = 1e-12
 #: Relative change of the friction amplitudes that ends the fixed-point iteration.
 FRICTION_TOLERANCE = 1e-3
-
-
-@dataclasses.dataclass
-class FrequencyResult:
-    """FRFs per unit irregularity and PSDs of the outputs.
-
-    ``frf[name]`` (n_f, k) complex response per metre of irregularity (displacement m/m, force
-    N/m; accelerations (m/s^2)/m); ``psd[name]`` (n_f, k) one-sided per Hz; ``units[name]`` the PSD
-    unit. ``friction_amplitude_m`` the converged equivalent-linearisation amplitudes.
-    """
-
-    freq_hz: np.ndarray
-    frf: dict
-    psd: dict
-    units: dict
-    irregularity_psd_m2_hz: np.ndarray
-    friction_amplitude_m: dict
-    wall_time_s: float
-
-    def rms(self, name):
-        """rms of each output channel over the frequency band: sqrt(int S df)."""
-        return np.sqrt(np.trapezoid(self.psd[name], self.freq_hz, axis=0))
-
-    def dominant_frequencies_hz(self, name, count=3):
-        """Frequencies of the ``count`` highest local maxima of the channel-summed PSD, descending."""
-        s = self.psd[name].sum(axis=1)
-        peaks = np.flatnonzero((s[1:-1] > s[:-2]) & (s[1:-1] >= s[2:])) + 1
-        best = peaks[np.argsort(s[peaks])[::-1][:count]]
-        return self.freq_hz[best]
 
 
 def rail_blocks(coupling, tolerance=COUPLING_TOLERANCE):

@@ -35,6 +35,7 @@ import scipy.sparse as sp
 
 from .. import checks
 from ..errors import InputError, SolverError
+from ..results import TimeResult
 from .frequency import COUPLING_TOLERANCE
 from .track import pad_coupling, pad_zener_stepper
 
@@ -380,31 +381,6 @@ def contact_inputs(model, times_s, profile=None, defects=(), start_m=None, fade_
             for k in contacts:
                 out[k] += rolled
     return out.T
-
-
-@dataclasses.dataclass
-class TimeResult:
-    """Histories of a time-domain run (SI units), one row per recorded step.
-
-    ``time_s`` (n_t,); ``displacement``, ``velocity``, ``acceleration``: output name -> (n_t, k) (the
-    rows of `cvts_mbs.model.output_rows`); ``force``: ``wheel_rail``, ``primary``, ``secondary``,
-    ``pads`` -> (n_t, k), N; ``contact_lost`` (n_t, 8) bool; ``irregularity`` (n_t, 8) m; ``status``
-    "completed" or the reason the run stopped; ``metadata`` dict.
-    """
-
-    time_s: np.ndarray
-    displacement: dict
-    velocity: dict
-    acceleration: dict
-    force: dict
-    contact_lost: np.ndarray
-    irregularity: np.ndarray
-    status: str
-    metadata: dict
-
-    @property
-    def steps(self):
-        return self.time_s.size - 1
 
 
 class _Recorder:

@@ -1,0 +1,719 @@
+"""The model description: every model file a scenario composes, read once, validated and resolved into one
+frozen tree, `ModelSpec`.
+
+`load_spec(scenario, **overrides)` is the only reader of the TOML model files: the scenario and the files it
+names (vehicle -> its primary element and wheelset, track -> its pad element, rail, excitation spectrum).
+Each table is a pydantic model (frozen, unknown keys refused) whose fields are the file's keys, units in
+their names (SI). A broken rule becomes one `InputError` line ``file.toml: table.key: rule``; an unknown
+key names the closest known one.
+
+A reference to another model file is its name (``models/<kind>/<name>.toml``), a path, or the table itself
+written inline. `ModelSpec.to_dict` writes the resolved tree with every reference inline (``file`` keeps
+the name it was given by); `load_spec` of that dict gives an equal spec with the same `ModelSpec.hash`, a
+SHA-256 of the resolved content. ``sources`` (excluded from the content and the hash) maps each file read
+to the SHA-256 of its bytes.
+
+Overrides take a scenario key by its dotted name into the resolved tree (``running.speed_km_h``,
+``track.pad_element.fractional_zener.b_N_m``); the bare ``rail_model``, ``wheelset_model``, ``support`` and
+``wheelset_modes_f_max_hz`` are the ``options`` table's. The reference of every key: docs/scenario_keys.md
+(`key_reference`).
+"""
+
+import difflib
+import hashlib
+import json
+import types
+import typing
+from typing import Annotated, Literal
+
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, Strict, ValidationError,
+                      ValidationInfo, field_validator, model_validator)
+from pydantic_core import PydanticCustomError
+
+from .config import read_toml, resolve_model_file
+from .elements.grunwald import SCHEMES
+from .errors import InputError
+
+#: The coupled model's choices (`cvts_mbs.model`).
+RAIL_MODELS = ("solid", "beam")
+WHEELSET_MODELS = ("elastic", "rigid")
+SUPPORTS = ("surface", "point")
+#: Time-domain engines (`cvts_mbs.solvers.time_domain.simulate`): the co-simulation first (the default).
+ENGINES = ("cosim", "exudyn-monolithic")
+#: Time integrators of the time domain (the default: `cvts_mbs.solvers.time_domain.DEFAULT_INTEGRATOR`).
+INTEGRATORS = ("generalized-alpha", "rk4")
+#: Hertz coefficient fits (`cvts_mbs.elements.contact.hertz_coefficient`).
+TREADS = ("conical", "worn")
+#: Options that an override may name without their table.
+OPTION_KEYS = ("rail_model", "wheelset_model", "support", "wheelset_modes_f_max_hz")
+
+
+def _rule(kind, message):
+    return PydanticCustomError(kind, message)
+
+
+def _whole(minimum):
+    def check(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) or value < minimum:
+            raise _rule("whole_number", f"must be a whole number >= {minimum}, got {value!r}")
+        return int(value)
+    check.minimum = minimum
+    return check
+
+
+def _open_unit(value):
+    if not 0.0 < value < 1.0:
+        raise _rule("open_interval", f"must lie in (0, 1), got {value!r}")
+    return value
+
+
+Number = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+Positive = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+UnitInterval = Annotated[float, Strict(), Field(allow_inf_nan=False), AfterValidator(_open_unit)]
+Count = Annotated[int, BeforeValidator(_whole(1))]
+Seed = Annotated[int, BeforeValidator(_whole(0))]
+
+
+class Table(BaseModel):
+    """A table of a model file: frozen, unknown keys refused."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class ModelFile(Table):
+    """A whole model file; ``file`` is the reference it was read by (name or path; None when inline)."""
+
+    file: str | None = None
+    source_file: str | None = Field(default=None, exclude=True)
+    sha256: str | None = Field(default=None, exclude=True)
+
+
+def _reference(kind, reader):
+    """Field validator: a name or path is read as a ``kind`` file, a table passes on to be validated inline."""
+    def resolve(value):
+        if isinstance(value, str):
+            return reader(value)
+        if isinstance(value, dict | ModelFile):
+            return value
+        raise _rule("reference", f"must be the name of a {kind} file or its table, got {value!r}")
+    return BeforeValidator(resolve)
+
+
+# --- elements: FD Zener + Berg friction (paper Eq. 1, 2) -------------------------------------------------------
+
+class FractionalZenerTable(Table):
+    """Eq. 1: F + a D^alpha F = b x + c D^alpha x."""
+
+    a_s_alpha: Positive
+    b_N_m: Positive
+    c_N_s_alpha_m: Positive
+    alpha: UnitInterval
+
+
+class BergFrictionTable(Table):
+    """Eq. 2: the friction force's limit F_max and the displacement x2 at which half of it is reached."""
+
+    f_max_N: Positive
+    x2_m: Positive
+
+
+class SdofTable(Table):
+    """The element's single-DOF study of Eq. 3 (`cvts-mbs sdof`)."""
+
+    mass_kg: Positive
+    force_amplitude_N: Positive
+    frequency_hz: Positive
+
+
+class ElementFile(ModelFile):
+    """``models/elements``: a railpad or primary suspension."""
+
+    name: str
+    fractional_zener: FractionalZenerTable
+    berg_friction: BergFrictionTable | None = None
+    sdof: SdofTable | None = None
+
+
+# --- wheelset and vehicle (paper §2.2.1) ------------------------------------------------------------------------
+
+class WheelsetTotalsTable(Table):
+    """Totals the parts must sum to (checked by `cvts_mbs.modal.wheelset.WheelsetData.from_spec`)."""
+
+    mass_kg: Positive | None = None
+    roll_inertia_kg_m2: Positive | None = None
+
+
+class WheelsetGeometryTable(Table):
+    wheel_radius_m: Positive
+    contact_half_distance_m: Positive
+    journal_half_distance_m: Positive
+
+
+class AxleTable(Table):
+    """Timoshenko axle: segments between ``stations_m`` (m, along the axle) with ``diameters_m``."""
+
+    youngs_modulus_Pa: Positive
+    shear_modulus_Pa: Positive
+    density_kg_m3: Positive
+    shear_coefficient: UnitInterval
+    modal_damping_ratio: NonNegative
+    stations_m: tuple[Number, ...]
+    diameters_m: tuple[Positive, ...]
+
+    @model_validator(mode="after")
+    def _segments(self):
+        stations = self.stations_m
+        if len(stations) < 2 or any(b <= a for a, b in zip(stations[:-1], stations[1:])):
+            raise _rule("field", f"stations_m: must be a strictly increasing list of >= 2 positions, got {list(stations)}")
+        if len(self.diameters_m) != len(stations) - 1:
+            raise _rule("field", f"diameters_m: needs one diameter per segment ({len(stations) - 1}), "
+                                 f"got {len(self.diameters_m)}")
+        return self
+
+
+class WheelsTable(Table):
+    mass_kg: Positive
+    diametral_inertia_kg_m2: Positive
+
+
+class AxleBoxesTable(Table):
+    mass_kg: NonNegative
+
+
+class WheelsetFile(ModelFile):
+    """``models/vehicles``: an elastic wheelset (axle + rigid wheels and axle boxes)."""
+
+    name: str
+    totals: WheelsetTotalsTable = WheelsetTotalsTable()
+    geometry: WheelsetGeometryTable
+    axle: AxleTable
+    wheels: WheelsTable
+    axle_boxes: AxleBoxesTable
+
+    @model_validator(mode="after")
+    def _on_axle(self):
+        low, high = self.axle.stations_m[0], self.axle.stations_m[-1]
+        for key in ("contact_half_distance_m", "journal_half_distance_m"):
+            half = getattr(self.geometry, key)
+            if not (low <= -half and half <= high):
+                raise _rule("field", f"geometry.{key}: +-{half:g} m must lie on the axle [{low:g}, {high:g}] m")
+        return self
+
+
+class CarBodyTable(Table):
+    mass_kg: Positive
+    roll_inertia_kg_m2: Positive
+    pitch_inertia_kg_m2: Positive
+
+
+BogieTable = CarBodyTable
+
+
+class SecondarySuspensionTable(Table):
+    """Kelvin-Voigt, per spring (Eq. 4-9)."""
+
+    vertical_stiffness_N_m: Positive
+    vertical_damping_N_s_m: NonNegative
+    longitudinal_stiffness_N_m: NonNegative
+
+
+class PrimarySuspensionTable(Table):
+    longitudinal_stiffness_N_m: NonNegative
+
+
+class VehicleGeometryTable(Table):
+    half_bogie_spacing_m: Positive
+    half_wheelbase_m: Positive
+    secondary_half_span_m: Positive
+    primary_half_span_m: Positive
+    car_body_above_secondary_m: NonNegative
+    secondary_above_bogie_m: NonNegative
+    bogie_above_primary_m: NonNegative
+
+
+# --- rail, track, excitation ------------------------------------------------------------------------------------
+
+class RailMaterialTable(Table):
+    youngs_modulus_Pa: Positive
+    shear_modulus_Pa: Positive
+    density_kg_m3: Positive
+
+
+class RailSectionTable(Table):
+    mass_per_length_kg_m: Positive
+    area_m2: Positive
+    second_moment_vertical_m4: Positive
+    second_moment_lateral_m4: Positive
+    height_m: Positive
+    foot_width_m: Positive
+    head_width_m: Positive
+    shear_coefficient_vertical: UnitInterval
+    shear_coefficient_lateral: UnitInterval
+
+
+class RailFile(ModelFile):
+    """``models/rails``: material and nominal section (the solid rail's outline: ``rails/profiles``)."""
+
+    name: str
+    material: RailMaterialTable
+    section: RailSectionTable
+
+
+class GermanConstantsTable(Table):
+    omega_c_rad_m: Positive
+    omega_r_rad_m: Positive
+    omega_s_rad_m: Positive
+    half_gauge_m: Positive
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.omega_r_rad_m < self.omega_s_rad_m < self.omega_c_rad_m:
+            raise _rule("order", "must satisfy omega_r_rad_m < omega_s_rad_m < omega_c_rad_m")
+        return self
+
+
+class GermanLevelTable(Table):
+    """Amplitudes of one disturbance level, m rad."""
+
+    A_v_m_rad: Positive
+    A_a_m_rad: Positive
+    A_g_m_rad: Positive
+
+
+class SpectrumBandTable(Table):
+    wavelength_min_m: Positive
+    wavelength_max_m: Positive
+    valid_wavelength_min_m: Positive
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.wavelength_min_m < self.wavelength_max_m:
+            raise _rule("field", "wavelength_min_m: must be < band.wavelength_max_m")
+        return self
+
+
+class ConventionTable(Table):
+    sided: Literal["one-sided"] = "one-sided"
+
+
+class GermanSpectrumFile(ModelFile):
+    """``models/excitation``: constants of the German high-speed irregularity spectrum."""
+
+    name: str = "German high-speed spectrum"
+    constants: GermanConstantsTable
+    levels: dict[str, GermanLevelTable] = Field(min_length=1)
+    band: SpectrumBandTable
+    convention: ConventionTable = ConventionTable()
+
+    @model_validator(mode="after")
+    def _low_below_high(self):
+        if "low" in self.levels and "high" in self.levels:
+            for key, low in self.levels["low"]:
+                if not low < getattr(self.levels["high"], key):
+                    raise _rule("field", f"levels.low.{key}: must be smaller than levels.high.{key} "
+                                         "(low/high labels swapped?)")
+        return self
+
+
+class RoughnessBandsTable(Table):
+    wavelength_m: tuple[Positive, ...]
+    level_dB: tuple[Number, ...]
+
+
+class RoughnessFile(ModelFile):
+    """``models/excitation``: a short-wave roughness spectrum as one-third octave band levels."""
+
+    name: str
+    reference_roughness_m: Positive
+    spectrum: RoughnessBandsTable
+
+
+def read_element(reference):
+    """An element file (`ElementFile`) by name in ``models/elements`` or path."""
+    return _read(ElementFile, reference, "elements")
+
+
+def read_wheelset(reference):
+    """A wheelset file (`WheelsetFile`) by name in ``models/vehicles`` or path."""
+    return _read(WheelsetFile, reference, "vehicles")
+
+
+def read_rail(reference):
+    """A rail file (`RailFile`) by name in ``models/rails`` (case-insensitive) or path."""
+    return _read(RailFile, reference if "/" in str(reference) else str(reference).lower(), "rails")
+
+
+def read_german_spectrum(reference):
+    """A German-spectrum file (`GermanSpectrumFile`) by name in ``models/excitation`` or path."""
+    return _read(GermanSpectrumFile, reference, "excitation")
+
+
+def read_roughness(reference):
+    """A roughness file (`RoughnessFile`) by name in ``models/excitation`` or path."""
+    return _read(RoughnessFile, reference, "excitation")
+
+
+class VehicleFile(ModelFile):
+    """``models/vehicles``: rigid car body and bogies with their suspensions (per spring)."""
+
+    name: str
+    wheelset: Annotated[WheelsetFile, _reference("wheelset", read_wheelset)]
+    primary_element: Annotated[ElementFile, _reference("element", read_element)]
+    car_body: CarBodyTable
+    bogie: BogieTable
+    secondary_suspension: SecondarySuspensionTable
+    primary_suspension: PrimarySuspensionTable
+    geometry: VehicleGeometryTable
+
+
+def read_vehicle(reference):
+    """A vehicle file (`VehicleFile`) by name in ``models/vehicles`` or path."""
+    return _read(VehicleFile, reference, "vehicles")
+
+
+class TrackFile(ModelFile):
+    """``models/tracks``: discretely supported rails on a rigid slab."""
+
+    name: str
+    pad_element: Annotated[ElementFile, _reference("element", read_element)]
+    pad_spacing_m: Positive
+    n_pads: Count
+    pad_length_m: Positive
+    pad_stations: Count
+    rail_damping_ratio: NonNegative
+    rail_modes_f_max_hz: Positive
+    beam_rail_modes_f_max_hz: Positive
+    rail_section_size_m: Positive
+    rail_element_size_m: Positive
+    end_damper_zone_m: NonNegative
+    end_damper_spacing_m: Positive
+    end_damper_max_N_s_m: NonNegative
+
+
+def read_track(reference):
+    """A track file (`TrackFile`) by name in ``models/tracks`` or path."""
+    return _read(TrackFile, reference, "tracks")
+
+
+# --- the scenario -----------------------------------------------------------------------------------------------
+
+class OptionsTable(Table):
+    rail_model: Literal[RAIL_MODELS]
+    wheelset_model: Literal[WHEELSET_MODELS]
+    support: Literal[SUPPORTS]
+    wheelset_modes_f_max_hz: Positive = 7500.0
+
+
+class RunningTable(Table):
+    speed_km_h: Positive
+
+
+class ContactTable(Table):
+    tread: Literal[TREADS] = "conical"
+
+
+class IrregularityTable(Table):
+    level: str = "low"
+    wavelength_min_m: Positive
+    wavelength_max_m: Positive
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.wavelength_min_m < self.wavelength_max_m:
+            raise _rule("field", f"wavelength_min_m: must be smaller than wavelength_max_m, got "
+                                 f"{(self.wavelength_min_m, self.wavelength_max_m)}")
+        return self
+
+
+class FrequencyTable(Table):
+    f_min_hz: Positive
+    f_max_hz: Positive
+    step_hz: Positive = 1.0
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.f_min_hz < self.f_max_hz:
+            raise _rule("field", f"f_min_hz: must be smaller than f_max_hz, got {(self.f_min_hz, self.f_max_hz)}")
+        return self
+
+
+class SimulationTable(Table):
+    """Defaults of ``cvts-mbs simulate`` (None: the default of `cvts_mbs.simulation.simulation_options`)."""
+
+    duration_s: Positive | None = None
+    step_s: Positive | None = None
+    seed: Seed | None = None
+    record_every: Count | None = None
+    irregularity: Annotated[bool, Strict()] | None = None
+    newton_tolerances: tuple[Positive, Positive] | None = None
+    integrator: Literal[INTEGRATORS] | None = None
+    fd_scheme: Literal[tuple(SCHEMES)] | None = None
+    engine: Literal[ENGINES] | None = None
+
+
+class ModelSpec(ModelFile):
+    """A scenario resolved: the model files it composes and its running conditions (``models/scenarios``)."""
+
+    name: str
+    description: str | None = None
+    vehicle: Annotated[VehicleFile, _reference("vehicle", read_vehicle)]
+    track: Annotated[TrackFile, _reference("track", read_track)]
+    rail: Annotated[RailFile, _reference("rail", read_rail)]
+    excitation: Annotated[GermanSpectrumFile, _reference("excitation", read_german_spectrum)]
+    options: OptionsTable
+    running: RunningTable
+    contact: ContactTable = ContactTable()
+    irregularity: IrregularityTable
+    frequency: FrequencyTable
+    simulation: SimulationTable = SimulationTable()
+    defects: tuple[dict, ...] = ()
+    sources: dict[str, str] = Field(default_factory=dict, exclude=True)
+
+    @field_validator("defects")
+    @classmethod
+    def _defects(cls, tables, info: ValidationInfo):
+        wheelset = info.data.get("vehicle")
+        if wheelset is not None:
+            from .excitation.defects import load_defects
+
+            load_defects(tables, wheelset.wheelset.geometry.wheel_radius_m, source=(info.context or {}).get("source", ""))
+        return tables
+
+    def to_dict(self):
+        """The resolved tree as plain data (references inline; JSON- and TOML-compatible)."""
+        return self.model_dump(mode="json", exclude_none=True)
+
+    @property
+    def hash(self):
+        """SHA-256 (hex) of the resolved content: equal for equal models, whichever files they came from."""
+        return content_hash(self.to_dict())
+
+    @property
+    def speed_m_s(self):
+        return self.running.speed_km_h / 3.6
+
+
+def content_hash(data):
+    """SHA-256 (hex) of plain data in a canonical JSON form."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+# --- reading and errors -----------------------------------------------------------------------------------------
+
+def _read(cls, reference, kind):
+    """``reference``: a name in ``models/<kind>``, a path, or the file's table (dict, validated inline)."""
+    if isinstance(reference, dict):
+        return _validate(cls, reference, "")
+    path = resolve_model_file(reference, kind)
+    data = read_toml(path)
+    data.setdefault("file", str(reference))
+    spec = _validate(cls, data, f"{path.name}: ")
+    return spec.model_copy(update={"source_file": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()})
+
+
+def _validate(cls, data, source, overrides=()):
+    try:
+        return cls.model_validate(data, context={"source": source})
+    except ValidationError as exc:
+        errors = exc.errors()   # an unknown key first: a misspelt required key is also reported missing
+        first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+        raise InputError(_message(cls, first, source, overrides)) from None
+
+
+def _message(cls, error, source, overrides):
+    """One line for the first validation error: ``source`` + dotted key + rule."""
+    cause = (error.get("ctx") or {}).get("error")
+    if isinstance(cause, InputError):   # a referenced file's own error, already complete
+        return str(cause)
+    loc = [part for part in error["loc"] if not (isinstance(part, str) and part.startswith(("function-", "lax-")))]
+    kind, value, ctx = error["type"], error.get("input"), error.get("ctx") or {}
+    message = {
+        "missing": "required field is missing",
+        "greater_than": f"must be > {ctx.get('gt', 0):g}, got {value!r}",
+        "greater_than_equal": f"must be >= {ctx.get('ge', 0):g}, got {value!r}",
+        "finite_number": f"must be finite, got {value!r}",
+        "float_type": f"must be a number, got {value!r}",
+        "int_type": f"must be a whole number, got {value!r}",
+        "bool_type": f"must be true or false, got {value!r}",
+        "string_type": f"must be a string, got {value!r}",
+        "tuple_type": f"must be a list, got {value!r}",
+        "too_short": f"must not be empty, got {value!r}",
+        "too_long": f"has too many entries, got {value!r}",
+        "model_type": f"must be a table ([{'.'.join(map(str, loc))}]), got {value!r}",
+        "model_attributes_type": f"must be a table ([{'.'.join(map(str, loc))}]), got {value!r}",
+        "dict_type": f"must be a table ([{'.'.join(map(str, loc))}]), got {value!r}",
+    }.get(kind)
+    if kind == "extra_forbidden":
+        known = _known_keys(cls, loc[:-1])
+        close = difflib.get_close_matches(str(loc[-1]), sorted(known), n=1)
+        message = f"unknown key (did you mean {close[0]}?)" if close else f"unknown key (known: {', '.join(sorted(known))})"
+    elif kind == "literal_error":
+        options = [o.strip().strip("'") for o in ctx.get("expected", "").replace(" or ", ", ").split(",")]
+        close = difflib.get_close_matches(str(value), options, n=1)
+        message = f"must be one of {', '.join(options)}; got {value!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
+    elif message is None:
+        message = error["msg"]
+    dotted = ".".join(f"[{p}]" if isinstance(p, int) else str(p) for p in loc).replace(".[", "[")
+    if kind == "field":    # the rule names its own key, relative to the table at loc
+        dotted, message = ".".join(filter(None, [dotted, message.split(": ", 1)[0]])), message.split(": ", 1)[1]
+    for key in overrides:
+        if dotted == key or dotted == f"options.{key}":
+            return f"{key}: {message}"
+    return f"{source}{dotted}: {message}" if dotted else f"{source}{message}"
+
+
+def _known_keys(cls, loc):
+    """Field names of the table at ``loc`` under the model ``cls``."""
+    current = cls
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        annotation = current.model_fields[part].annotation if part in getattr(current, "model_fields", {}) else None
+        current = _table_type(annotation) or current
+    return set(current.model_fields) - {"source_file", "sha256", "sources"}
+
+
+def _table_type(annotation):
+    """The `Table` class inside an annotation (Optional, Annotated, dict values), or None."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _table_type(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def load_spec(scenario, **overrides):
+    """The validated `ModelSpec` of a scenario (name in ``models/scenarios``, path, or a dict as `ModelSpec.to_dict`
+    writes it), with ``overrides`` (dotted keys, see the module notes) applied; raises `InputError`."""
+    if isinstance(scenario, ModelSpec):
+        spec, source = scenario, ""
+    elif isinstance(scenario, dict):
+        spec, source = _validate(ModelSpec, scenario, ""), ""
+    else:
+        path = resolve_model_file(scenario, "scenarios")
+        source = f"{path.name}: "
+        spec = _read(ModelSpec, scenario, "scenarios")
+        spec = spec.model_copy(update={"sources": _sources(spec)})
+    given = {key: value for key, value in overrides.items() if value is not None}
+    if not given:
+        return spec
+    data = spec
+    for key, value in given.items():
+        dotted = f"options.{key}" if key in OPTION_KEYS else key
+        data = _override(data, dotted.split("."), value, dotted)
+    return _validate(ModelSpec, data, source, overrides=tuple(given)).model_copy(update={"sources": spec.sources})
+
+
+def _override(node, parts, value, dotted):
+    """``node`` (a spec table or a dict of one) as a dict with the key at ``parts`` set to ``value``; the tables
+    off that path stay as they are (a model file that is not changed keeps its source)."""
+    if isinstance(node, BaseModel):
+        fields = type(node).model_fields
+        table = {name: getattr(node, name) for name in fields if not fields[name].exclude}
+        table = {name: item for name, item in table.items() if item is not None or name in node.model_fields_set}
+    elif isinstance(node, dict):
+        table = dict(node)
+    else:
+        raise InputError(f"{dotted}: no such scenario key ({parts[0]!r} is inside a value, not a table)")
+    key = parts[0]
+    known = set(type(node).model_fields) - {"source_file", "sha256", "sources"} if isinstance(node, BaseModel) else table
+    if key not in known:
+        close = difflib.get_close_matches(key, sorted(known), n=1)
+        raise InputError(f"{dotted}: no such scenario key" + (f" (did you mean {close[0]}?)" if close else ""))
+    table[key] = value if len(parts) == 1 else _override(table.get(key), parts[1:], value, dotted)
+    return table
+
+
+def _sources(spec):
+    """{path: SHA-256} of every file the spec was read from."""
+    found = {}
+
+    def walk(node):
+        if isinstance(node, ModelFile) and node.source_file:
+            found[node.source_file] = node.sha256
+        if isinstance(node, BaseModel):
+            for name in type(node).model_fields:
+                walk(getattr(node, name))
+    walk(spec)
+    return found
+
+
+# --- the key reference ------------------------------------------------------------------------------------------
+
+def key_reference():
+    """Markdown reference of every model-file key: dotted name, type, default, rule, per file kind."""
+    lines = ["# Model-file keys", "",
+             "Generated from `cvts_mbs.spec` (`python -m cvts_mbs.spec > docs/scenario_keys.md`). Units are in the",
+             "key names (SI). A reference to another file is its name in `models/<kind>/`, a path, or the table",
+             "written inline.", ""]
+    for title, cls in (("Scenario (`models/scenarios`)", ModelSpec), ("Vehicle (`models/vehicles`)", VehicleFile),
+                       ("Wheelset (`models/vehicles`)", WheelsetFile), ("Element (`models/elements`)", ElementFile),
+                       ("Track (`models/tracks`)", TrackFile), ("Rail (`models/rails`)", RailFile),
+                       ("German spectrum (`models/excitation`)", GermanSpectrumFile),
+                       ("Roughness spectrum (`models/excitation`)", RoughnessFile)):
+        lines += [f"## {title}", "", "| key | type | unit | default | rule |", "|---|---|---|---|---|"]
+        lines += [f"| `{key}` | {kind} | {unit} | {default} | {rule} |" for key, kind, unit, default, rule in _rows(cls, "")]
+        lines.append("")
+    return "\n".join(lines)
+
+
+#: Units of the key-name suffixes, longest first.
+_UNITS = (("_N_s_alpha_m", "N s^alpha/m"), ("_s_alpha", "s^alpha"), ("_N_s_m", "N s/m"), ("_N_m", "N/m"),
+          ("_kg_m2", "kg m^2"), ("_kg_m3", "kg/m^3"), ("_kg_m", "kg/m"), ("_m4", "m^4"), ("_m2", "m^2"),
+          ("_rad_m", "rad/m"), ("_m_rad", "m rad"), ("_km_h", "km/h"), ("_Pa", "Pa"), ("_hz", "Hz"), ("_kg", "kg"),
+          ("_dB", "dB"), ("_N", "N"), ("_m", "m"), ("_s", "s"))
+
+
+def _rows(cls, prefix):
+    for name, info in cls.model_fields.items():
+        if info.exclude or name == "file":
+            continue
+        table = _table_type(info.annotation)
+        key = f"{prefix}{name}"
+        if table is not None and issubclass(table, ModelFile):
+            yield key, f"reference ({table.__name__})", "", "required" if info.is_required() else "", ""
+        elif table is not None:
+            dict_values = typing.get_origin(info.annotation) is dict
+            yield from _rows(table, f"{key}.<level>." if dict_values else f"{key}.")
+        else:
+            unit = next((u for suffix, u in _UNITS if name.endswith(suffix)), "")
+            default = "required" if info.is_required() else repr(info.get_default(call_default_factory=True))
+            yield key, _type_name(info.annotation), unit, default, _rule_text(info)
+
+
+def _type_name(annotation):
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    base = typing.get_origin(annotation)
+    if base is Literal:
+        return "one of " + ", ".join(map(str, args))
+    if base in (typing.Union, types.UnionType):
+        return _type_name(args[0]) + " (optional)"
+    if base is Annotated:
+        return _type_name(args[0])
+    if base is tuple:
+        return "list of tables" if dict in args else "list of numbers"
+    return {float: "number", int: "whole number", bool: "true/false", str: "string", dict: "table"}.get(
+        base or annotation, str(annotation))
+
+
+def _rule_text(info):
+    metadata = list(info.metadata) + [m for a in typing.get_args(info.annotation) for m in getattr(a, "__metadata__", ())]
+    metadata += [m for item in metadata for m in getattr(item, "metadata", ())]
+    rules = []
+    for item in metadata:
+        for attribute, symbol in (("gt", ">"), ("ge", ">=")):
+            if getattr(item, attribute, None) is not None:
+                rules.append(f"{symbol} {getattr(item, attribute):g}")
+        function = getattr(item, "func", None)
+        if function is _open_unit:
+            rules.append("in (0, 1)")
+        elif getattr(function, "__qualname__", "").startswith("_whole"):
+            rules.append(f"whole number >= {function.minimum}")
+    return ", ".join(dict.fromkeys(rules))
+
+
+if __name__ == "__main__":
+    print(key_reference())
