@@ -312,6 +312,18 @@ def pad_weights(basis, n_pads):
     return np.concatenate([np.full(n, 1.0 / n) for n in sizes])
 
 
+def rail_pad_shapes(model):
+    """Rail 0's pad nodes (rail 1's are the same): vertical shapes (n_nodes, n_r) (foot up), each node's share of
+    its pad (n_nodes,), and the pad-mean matrix (n_pads, n_nodes) (shares placed at their pad's row)."""
+    pads = model.groups["pads"]
+    n_nodes = pads.n_elements // 2
+    shapes = -pads.rows[:n_nodes, model.blocks["rail_0"]].toarray()
+    shares = pads.shares[:n_nodes]
+    averaging = np.zeros((model.scenario.track.n_pads, n_nodes))
+    averaging[pads.owners[:n_nodes], np.arange(n_nodes)] = shares
+    return shapes, shares, averaging
+
+
 def rail_weight_per_pad_N(scenario):
     """Weight of one rail shared equally by its pads, m' g L / n_pads, N: the rail's self-weight, lumped
     at the pad nodes (with their shares), where its load path ends. (Spread along the rail instead, it

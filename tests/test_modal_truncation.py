@@ -18,7 +18,7 @@ import scipy.sparse.linalg
 from cvts_mbs import InputError
 from cvts_mbs.modal.beam import (_pad_node_sets, _pad_residual_vectors, beam_rail_basis, beam_rail_matrices,
                                  lowest_modes)
-from cvts_mbs.solvers.frequency import rail_blocks
+from cvts_mbs.modal.basis import rail_blocks
 
 _SCRIPT = Path(__file__).resolve().parents[1] / "validation" / "modal_truncation.py"
 _spec = importlib.util.spec_from_file_location("modal_truncation", _SCRIPT)

@@ -16,6 +16,9 @@ import numpy as np
 from ..errors import InputError
 from ..io import atomic_path
 
+#: Relative size below which an entry of a pad coupling G counts as no coupling between two rail modes.
+COUPLING_TOLERANCE = 1e-10
+
 #: Mode classes a basis may use (the JSON summaries list them per mode).
 MODE_CLASSES = (
     "rigid_body",
@@ -149,3 +152,13 @@ class ModalBasis:
                 )
         except (OSError, KeyError) as exc:
             raise InputError(f"modal basis file: unreadable {path}: {exc}") from None
+
+
+def rail_blocks(coupling, tolerance=COUPLING_TOLERANCE):
+    """Groups of rail modes coupled by the pad matrix G (connected components of |G| > tol max|G|)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    pattern = csr_matrix(np.abs(coupling) > tolerance * np.max(np.abs(coupling)))
+    n_blocks, labels = connected_components(pattern, directed=False)
+    return [np.flatnonzero(labels == b) for b in range(n_blocks)]

@@ -25,7 +25,7 @@ import scipy.sparse.linalg
 
 from .. import checks
 from ..errors import InputError, SolverError
-from .basis import ModalBasis, input_hash
+from .basis import ModalBasis, input_hash, rail_blocks
 from .rails import load_rail
 from .waveguide import count_below
 
@@ -454,8 +454,6 @@ def _pad_load_patterns(pad_rows, shares, tolerance):
     modes exert (for point pads at the bay centres one sampled sine per block), then one of the rest of
     R^n_p (the pad-force directions no retained mode exerts, if any).
     """
-    from ..solvers.frequency import rail_blocks
-
     forces = shares[:, None] * pad_rows
     scale = np.linalg.norm(forces, ord=2)
     groups = []

@@ -30,16 +30,14 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-import scipy.sparse as sp
 from numba import njit
-from scipy.sparse.csgraph import connected_components
 
 from .. import checks
 from ..errors import InputError, SolverError
+from ..modal.basis import rail_blocks
+from ..model import rail_pad_shapes
 from ..results import FrequencyResult
 
-#: Relative size below which an entry of G counts as no coupling between two rail modes.
-COUPLING_TOLERANCE = 1e-10
 #: Complex entries of the modal responses of one batch of frequencies (memory cap, ~16 bytes each).
 BATCH_ENTRIES = 4_000_000
 #: Threads solving batches of frequencies at once in `RailReceptance` (the compiled kernels and numpy
@@ -50,13 +48,6 @@ THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 
 SHAPE_RANK_TOLERANCE = 1e-12
 #: Relative change of the friction amplitudes that ends the fixed-point iteration.
 FRICTION_TOLERANCE = 1e-3
-
-
-def rail_blocks(coupling, tolerance=COUPLING_TOLERANCE):
-    """Groups of rail modes coupled by the pad matrix G (connected components of |G| > tol max|G|)."""
-    pattern = sp.csr_matrix(np.abs(coupling) > tolerance * np.max(np.abs(coupling)))
-    n_blocks, labels = connected_components(pattern, directed=False)
-    return [np.flatnonzero(labels == b) for b in range(n_blocks)]
 
 
 class RailReceptance:
@@ -399,11 +390,7 @@ def _substructures(model):
     cached = getattr(model, "_frequency_substructures", None)
     if cached is None:
         groups, rail_block = model.groups, model.blocks["rail_0"]
-        pads, n_pads = groups["pads"], model.scenario.track.n_pads
-        n_nodes = pads.n_elements // 2
-        pad_shapes = -pads.rows[:n_nodes, rail_block].toarray()          # rail 0 pad nodes
-        shares = pads.shares[:n_nodes]
-        averaging = sp.csr_matrix((shares, (pads.owners[:n_nodes], np.arange(n_nodes))), shape=(n_pads, n_nodes))
+        pad_shapes, shares, averaging = rail_pad_shapes(model)
         contact_rail = groups["contacts"].rows[0::2, rail_block].toarray()   # (4, n_r), under wheelsets 1-4
         names = [name for name in model.outputs if name.startswith("rail_") and name != "rail_contact"]
         observe = np.vstack([contact_rail] + [model.outputs[name][:, rail_block].toarray() for name in names]

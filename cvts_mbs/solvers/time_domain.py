@@ -36,7 +36,7 @@ import scipy.sparse as sp
 from .. import checks
 from ..errors import InputError, SolverError
 from ..results import TimeResult
-from .frequency import COUPLING_TOLERANCE
+from ..modal.basis import COUPLING_TOLERANCE
 from .track import pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.

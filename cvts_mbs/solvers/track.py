@@ -36,7 +36,8 @@ import numpy as np
 
 from .. import checks
 from ..errors import InputError
-from .frequency import rail_blocks
+from ..modal.basis import rail_blocks
+from ..model import rail_pad_shapes
 from .kernels import block_product, track_accept, track_predict, track_rates, track_stage
 
 #: Directions of the pad coupling G with eigenvalues below this fraction of the largest carry no FD
@@ -59,12 +60,7 @@ def pad_coupling(model):
     (n_pads, n_r); computed once per model (the pad rows of a solid rail have ~1e7 entries)."""
     cached = getattr(model, "_pad_coupling", None)
     if cached is None:
-        pads = model.groups["pads"]
-        n_nodes = pads.n_elements // 2
-        shapes = -pads.rows[:n_nodes, model.blocks["rail_0"]].toarray()      # (n_nodes, n_r)
-        shares = pads.shares[:n_nodes]
-        averaging = np.zeros((model.scenario.track.n_pads, n_nodes))
-        averaging[pads.owners[:n_nodes], np.arange(n_nodes)] = shares
+        shapes, shares, averaging = rail_pad_shapes(model)
         cached = model._pad_coupling = (shapes.T @ (shares[:, None] * shapes), averaging @ shapes)
     return cached
 
