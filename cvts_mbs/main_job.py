@@ -92,7 +92,7 @@ def run_command(args):
 
 
 def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=None, duration_s=None,
-                 quick=False, cache_dir=None, step_s=None, crosscheck=None, adjust=None, progress=True,
+                 quick=False, cache_dir=None, step_s=None, crosscheck=None, overrides=None, progress=True,
                  echo=None):
     """Run the main job and write its files into ``out_dir``.
 
@@ -108,7 +108,7 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     step_s : time step, s (default: ``[simulation] step_s``, else 1e-5)
     crosscheck : (period_s, periods, f_max_hz) of the multisine cross-check (default: the job's lengths,
         `CROSSCHECK_F_MAX_HZ`)
-    adjust : callable Scenario -> Scenario applied after loading (smaller models for tests)
+    overrides : scenario keys by dotted name (`cvts_mbs.spec.load_spec`; e.g. smaller models for tests)
     progress : progress bars of the time-domain runs
     echo : callable taking a stage line (default: print to stdout, flushed)
 
@@ -125,19 +125,17 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
         A stage failed; its name is in the message and in ``summary.json`` (``failed_stage``).
     """
     from .io import check_outputs
-    from .model import load_scenario
     from .plotting import TIME_HISTORY_FILES
-    from .simulation import simulation_options
+    from .simulation import Simulation, simulation_options
     from .solvers.time_domain import FADE_IN_S
 
     short = scenario is None
     lengths = SHORT if short else FULL
     if short:
         rail, support = rail or DEFAULT_RAIL, support or DEFAULT_SUPPORT
-    loaded = load_scenario(DEFAULT_SCENARIO if short else scenario, rail_model=rail, wheelset_model=wheelset,
-                           support=support)
-    if adjust is not None:
-        loaded = adjust(loaded)
+    sim = Simulation(DEFAULT_SCENARIO if short else scenario, cache_dir=cache_dir, rail_model=rail,
+                     wheelset_model=wheelset, support=support, **(overrides or {}))
+    loaded = sim.scenario
     table_duration = None if short else loaded.simulation.get("duration_s")
     options = simulation_options(loaded, duration_s if duration_s is not None else
                                  (lengths.duration_s if table_duration is None else None), step_s)
@@ -148,8 +146,7 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     out = Path(out_dir) if out_dir is not None else Path("out") / ("default" if short else loaded.name)
     check_outputs(folders=[("--out", out, JOB_FILES + TIME_HISTORY_FILES)])
     out.mkdir(parents=True, exist_ok=True)
-    job = _Job(loaded, out, options, cache_dir, progress, echo or _print_flushed,
-               None if quick else (period, periods, f_max))
+    job = _Job(sim, out, options, progress, echo or _print_flushed, None if quick else (period, periods, f_max))
     job.run()
     return job.summary
 
@@ -157,8 +154,9 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
 class _Job:
     """The stages of one main job; the summary grows stage by stage (and is written if one fails)."""
 
-    def __init__(self, scenario, out, options, cache_dir, progress, echo, crosscheck):
-        self.scenario, self.out, self.options, self.cache_dir = scenario, out, options, cache_dir
+    def __init__(self, sim, out, options, progress, echo, crosscheck):
+        self.sim, self.scenario, self.out, self.options = sim, sim.scenario, out, options
+        scenario = sim.scenario
         self.progress, self.echo, self.crosscheck_lengths = progress, echo, crosscheck
         self.names = ["modes", "frequency", "time_domain", "random_comparison"] + \
             (["crosscheck"] if crosscheck else []) + ["export"]
@@ -166,7 +164,8 @@ class _Job:
             "scenario": scenario.name, "scenario_file": scenario.source_file, "rail_model": scenario.rail_model,
             "wheelset_model": scenario.wheelset_model, "support": scenario.support,
             "speed_m_s": scenario.speed_m_s, "irregularity_level": scenario.irregularity_level,
-            "time_domain_options": options, "stages_done": [], "wall_time_s": {}, "files": [],
+            "spec_hash": sim.spec.hash, "time_domain_options": options, "stages_done": [], "wall_time_s": {},
+            "files": [],
         }
         self.arrays = {}
 
@@ -214,51 +213,40 @@ class _Job:
             self.export()
 
     def build(self):
-        from .model import build_model, static_equilibrium
         from .solvers.time_domain import check_step
 
-        self.model = build_model(self.scenario, cache_dir=self.cache_dir)
+        self.model = self.sim.model
         check_step(self.model, self.options["step_s"])
-        static = static_equilibrium(self.model)
+        static = self.sim.static
         self.summary["model"] = {"n_coordinates": int(self.model.n_q), "n_rail_modes": int(self.model.rail.n_modes),
                                  "n_wheelset_modes": int(self.model.wheelset.n_modes), "rails": 2, "wheelsets": 4}
         self.summary["static_wheel_load_N"] = float(np.mean(static.wheel_loads_N))
 
     def frequency(self):
-        from .results import write_frequency_results
-        from .solvers.frequency import solve_frequency
-
         scenario = self.scenario
         self.spectrum = scenario.irregularity_spectrum()
-        low, high = scenario.frequency_band_hz
-        freq = np.arange(low, high + 0.5 * scenario.frequency_step_hz, scenario.frequency_step_hz)
-        self.freq_result = result = solve_frequency(self.model, freq, self.spectrum, friction=True)
+        self.freq_result = result = self.sim.frequency(friction=True)
+        freq = result.freq_hz
         self.summary["frequency"] = {
             "band_hz": [float(freq[0]), float(freq[-1])], "step_hz": scenario.frequency_step_hz, "friction": True,
             "rms": {name: result.rms(name).tolist() for name in OUTPUTS},
             "dominant_frequencies_hz": {name: result.dominant_frequencies_hz(name).tolist() for name in OUTPUTS},
             "friction_amplitude_m": result.friction_amplitude_m, "solve_time_s": result.wall_time_s,
         }
-        metadata = {k: self.summary[k] for k in ("scenario", "scenario_file", "rail_model", "wheelset_model",
-                                                 "support", "speed_m_s", "irregularity_level")}
-        write_frequency_results(self.written(self.out / "frequency.h5"), result, {**metadata, "friction": True})
+        result.save(self.written(self.out / "frequency.h5"))
 
     def time_domain(self):
         from . import plotting
-        from .results import write_time_results
-        from .simulation import random_profile, time_summary
-        from .solvers.time_domain import FADE_IN_S, simulate
+        from .simulation import time_summary
+        from .solvers.time_domain import FADE_IN_S
 
         options = self.options
-        profile = random_profile(self.model, options["duration_s"], options["seed"])
-        self.time_result = result = simulate(
-            self.model, options["duration_s"], options["step_s"], profile=profile, friction=True,
-            record_every=options["record_every"], progress=self.progress,
-            newton_tolerances=options["newton_tolerances"], integrator=options["integrator"],
-            scheme=options["fd_scheme"], engine=options["engine"],
-            metadata={"scenario_file": self.scenario.source_file, "irregularity": True, "seed": options["seed"],
-                      "defects": []})
-        write_time_results(self.written(self.out / "time.h5"), result)
+        self.time_result = result = self.sim.simulate(
+            options["duration_s"], options["step_s"], options["seed"], options["record_every"], irregularity=True,
+            defects=(), friction=True, newton_tolerances=options["newton_tolerances"],
+            integrator=options["integrator"], fd_scheme=options["fd_scheme"], engine=options["engine"],
+            progress=self.progress)
+        result.save(self.written(self.out / "time.h5"))
         summary = time_summary(result)
         sample_s = float(result.time_s[1] - result.time_s[0])
         skip = int(round(FADE_IN_S / sample_s))
@@ -289,12 +277,10 @@ class _Job:
         self.plot_psds()
 
     def linear_crosscheck(self):
-        from .crosscheck import linear_crosscheck
-
         period, periods, f_max = self.crosscheck_lengths
-        self.linear = linear = linear_crosscheck(self.model, self.options["step_s"], period, periods, f_max,
-                                                 progress=self.progress, integrator=self.options["integrator"],
-                                                 scheme=self.options["fd_scheme"], engine=self.options["engine"])
+        self.linear = linear = self.sim.crosscheck(self.options["step_s"], period, periods, f_max,
+                                                   progress=self.progress, integrator=self.options["integrator"],
+                                                   scheme=self.options["fd_scheme"], engine=self.options["engine"])
         self.summary["crosscheck"] = {
             "period_s": period, "periods": periods, "f_max_hz": f_max, "lines": int(linear["lines_hz"].size),
             "integrator": linear["integrator"], "fd_scheme": linear["scheme"], "engine": linear["engine"],

@@ -99,7 +99,7 @@ class Simulation:
         """A time-domain run (`simulate`) of the scenario: random irregularity and its ``[[defects]]``.
 
         The options: the given values, else the scenario's ``[simulation]`` table, else the defaults
-        (`simulation_options`); ``defects`` the names of the scenario's defects to apply (default all).
+        (`simulation_options`); ``defects`` the names of the scenario's defects to apply (default all; ``()`` none).
         Returns a `TimeResult` (its ``status`` says whether it completed; its metadata holds the options).
         """
         from .excitation.defects import load_defects
@@ -110,7 +110,7 @@ class Simulation:
                                      newton_tolerances, integrator, fd_scheme, engine)
         loaded = load_defects(scenario.defects, self.spec.vehicle.wheelset.geometry.wheel_radius_m, names=defects,
                               source=f"{Path(scenario.source_file).name}: ")
-        names = list(defects) if defects else [d["name"] for d in scenario.defects]
+        names = [d["name"] for d in scenario.defects] if defects is None else list(defects)
         chosen = [d for d in scenario.defects if d["name"] in names]
         model = self.model
         profile = random_profile(model, options["duration_s"], options["seed"]) if options["irregularity"] else None

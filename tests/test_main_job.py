@@ -2,7 +2,6 @@
 wheelset modes to 2.5 kHz, 4e-5 s steps, 0.2 s simulated, a 2 x 0.05 s multisine to 500 Hz): the files,
 the summary against the results files, a stage failure (exit 3, files kept) and bad input (exit 2)."""
 
-import dataclasses
 import json
 import subprocess
 import sys
@@ -22,15 +21,13 @@ SUMMARY_KEYS = {"scenario", "model", "wall_time_s", "frequency", "time_domain", 
                 "static_wheel_load_N", "files"}
 
 
-def small(scenario):
-    """Rail and wheelset modes to 2.5 kHz (the step 4e-5 s gives 10 steps per period there)."""
-    track = dataclasses.replace(scenario.track, beam_rail_modes_f_max_hz=2500.0)
-    return dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2500.0)
+#: Rail and wheelset modes to 2.5 kHz (the step 4e-5 s gives 10 steps per period there).
+SMALL = {"track.beam_rail_modes_f_max_hz": 2500.0, "wheelset_modes_f_max_hz": 2500.0}
 
 
 def tiny_job(cache, out, **options):
     return run_main_job("refined_300kmh", out, rail="beam", support="point", duration_s=0.2, step_s=4e-5,
-                        crosscheck=(0.05, 2, 500.0), adjust=small, cache_dir=cache, progress=False,
+                        crosscheck=(0.05, 2, 500.0), overrides=SMALL, cache_dir=cache, progress=False,
                         echo=lambda line: None, **options)
 
 
