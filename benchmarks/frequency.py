@@ -25,9 +25,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from cvts_mbs.excitation import german_high_speed_spectrum  # noqa: E402
 from cvts_mbs.io import write_json  # noqa: E402
-from cvts_mbs.model import build_model, load_scenario, static_equilibrium  # noqa: E402
+from cvts_mbs.simulation import Simulation  # noqa: E402
 from cvts_mbs.solvers import frequency  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,11 +80,8 @@ def main():
               "OPENBLAS_NUM_THREADS": os.environ["OPENBLAS_NUM_THREADS"], "solver_threads": frequency.THREADS,
               "cpu_count": os.cpu_count()}
     for variant in args.variants:
-        scenario = load_scenario("refined_300kmh", **VARIANTS[variant])
-        model = build_model(scenario)
-        static_equilibrium(model)
-        spectrum = german_high_speed_spectrum("vertical", scenario.irregularity_level,
-                                              wavelength_band_m=scenario.wavelength_band_m)
+        sim = Simulation("refined_300kmh", **VARIANTS[variant])
+        model, spectrum = sim.model, sim.scenario.irregularity_spectrum()
         load = os.getloadavg()[0]
         result, first = timed(frequency.solve_frequency, model, freq, spectrum, friction=True)
         _, repeat = timed(frequency.solve_frequency, model, freq, spectrum, friction=True)

@@ -17,9 +17,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from cvts_mbs.excitation import german_high_speed_spectrum  # noqa: E402
 from cvts_mbs.io import write_json  # noqa: E402
-from cvts_mbs.model import build_model, gram, load_scenario, static_equilibrium  # noqa: E402
+from cvts_mbs.model import gram  # noqa: E402
+from cvts_mbs.simulation import Simulation  # noqa: E402
 from cvts_mbs.solvers.frequency import RailReceptance, solve_frequency  # noqa: E402
 
 
@@ -64,12 +64,11 @@ def main():
     parser.add_argument("--out", default=str(Path(__file__).parent / "output" / "frequency_solver.json"))
     args = parser.parse_args()
 
-    scenario = load_scenario("refined_300kmh", rail_model=args.rail, support=args.support)
+    sim = Simulation("refined_300kmh", rail_model=args.rail, support=args.support)
     started = time.perf_counter()
-    model = build_model(scenario)
+    model = sim.model
     build_s = time.perf_counter() - started
-    static_equilibrium(model)
-    spectrum = german_high_speed_spectrum("vertical", "low", wavelength_band_m=scenario.wavelength_band_m)
+    spectrum = sim.scenario.irregularity_spectrum()
     freq = np.arange(1.0, 5001.0)
 
     timings = {}
@@ -89,7 +88,7 @@ def main():
     blocks = RailReceptance(model.rail.omega_rad_s, 0.02, -pads.rows[:n, model.blocks["rail_0"]].toarray(),
                             pads.shares[:n], np.zeros((1, model.rail.n_modes)), np.zeros((1, model.rail.n_modes))).blocks
     report = {
-        "scenario": scenario.name, "rail_model": args.rail, "support": args.support,
+        "scenario": sim.scenario.name, "rail_model": args.rail, "support": args.support,
         "n_q": model.n_q, "rail_modes_per_rail": model.rail.n_modes, "pad_nodes_per_rail": n,
         "rail_blocks": len(blocks), "largest_block": int(max(b.size for b in blocks)),
         "model_build_s": build_s, "frequencies": freq.size,

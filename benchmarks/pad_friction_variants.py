@@ -30,9 +30,8 @@ import numpy as np  # noqa: E402
 
 from cvts_mbs.exudyn_adapter import integrate_coupled  # noqa: E402
 from cvts_mbs.io import write_json  # noqa: E402
-from cvts_mbs.model import build_model, load_scenario, static_equilibrium  # noqa: E402
+from cvts_mbs.simulation import Simulation, random_profile  # noqa: E402
 from cvts_mbs.solvers import time_domain as td  # noqa: E402
-from cvts_mbs.simulation import random_profile  # noqa: E402
 
 STEP = 1e-5
 #: Fade-in of the random profile, s (short: the run is short).
@@ -100,8 +99,8 @@ def main(argv=None):
     parser.add_argument("--support", default="surface", choices=("surface", "point"))
     parser.add_argument("--duration", type=float, default=0.02, help="simulated time, s")
     args = parser.parse_args(argv)
-    model = build_model(load_scenario("refined_300kmh", rail_model=args.rail, support=args.support))
-    state = static_equilibrium(model)
+    sim = Simulation("refined_300kmh", rail_model=args.rail, support=args.support)
+    model, state = sim.model, sim.static
     n_steps = int(round(args.duration / STEP))
     forces, trajectory = rail_trajectory(model, state, n_steps)
     laws, n_nodes = variants(model, forces, state)

@@ -35,9 +35,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from cvts_mbs.io import write_json  # noqa: E402
-from cvts_mbs.model import build_model, load_scenario, static_equilibrium  # noqa: E402
+from cvts_mbs.simulation import Simulation, random_profile  # noqa: E402
 from cvts_mbs.solvers import time_domain as td  # noqa: E402
-from cvts_mbs.simulation import random_profile  # noqa: E402
 
 STEP = 1e-5
 SPECTRAL_RADIUS = 0.9
@@ -134,9 +133,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     configuration = {key: value for key, value in (("integrator", args.integrator), ("scheme", args.fd_scheme))
                      if value is not None}
-    scenario = load_scenario("refined_300kmh", rail_model=args.rail, support=args.support)
-    model = build_model(scenario)
-    state = static_equilibrium(model)
+    sim = Simulation("refined_300kmh", rail_model=args.rail, support=args.support)
+    model, state = sim.model, sim.static
     profile = random_profile(model, args.duration, seed=1)
     rounds = {engine: [] for engine in ENGINES}
     for _ in range(args.repeats):   # interleaved: a slow spell of the machine hits every engine
@@ -158,7 +156,7 @@ def main(argv=None):
     default_force = rounds["default"][-1]["result"].force["wheel_rail"]
     monolithic_force = rounds["exudyn-monolithic"][-1]["result"].force["wheel_rail"]
     summary = {
-        "scenario": scenario.name, "rail": args.rail, "support": args.support, "duration_s": args.duration,
+        "scenario": sim.scenario.name, "rail": args.rail, "support": args.support, "duration_s": args.duration,
         "n_coordinates": model.n_q, "rail_modes": model.rail.n_modes, "wheelset_modes": model.wheelset.n_modes,
         "default_configuration": {key: default[key] for key in ("engine", "integrator", "scheme", "step_s")},
         "baseline_configuration": {"engine": "numpy loop", "integrator": "generalized-alpha", "scheme": "gl",

@@ -36,7 +36,19 @@ def build_parser():
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in COMMAND_MODULES:
         importlib.import_module(module).register(subparsers)
+    for command in _commands(parser):
+        command.add_argument("--quiet", action="store_true", help="no progress lines or bars (on stderr)")
     return parser
+
+
+def _commands(parser):
+    """The parsers that run something: those without sub-commands (``modes rail``, not ``modes``)."""
+    nested = [action for action in parser._actions if isinstance(action, argparse._SubParsersAction)]
+    if not nested:
+        yield parser
+    for action in nested:
+        for command in action.choices.values():
+            yield from _commands(command)
 
 
 def main(argv=None):

@@ -88,7 +88,8 @@ def register(subparsers):
 
 def run_command(args):
     run_main_job(args.scenario, args.out, rail=args.rail, wheelset=args.wheelset, support=args.support,
-                 duration_s=args.duration, quick=args.quick, cache_dir=args.cache_dir)
+                 duration_s=args.duration, quick=args.quick, cache_dir=args.cache_dir, progress=not args.quiet,
+                 echo=(lambda line: None) if args.quiet else None)
 
 
 def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=None, duration_s=None,
@@ -109,7 +110,7 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     crosscheck : (period_s, periods, f_max_hz) of the multisine cross-check (default: the job's lengths,
         `CROSSCHECK_F_MAX_HZ`)
     overrides : scenario keys by dotted name (`cvts_mbs.spec.load_spec`; e.g. smaller models for tests)
-    progress : progress bars of the time-domain runs
+    progress : progress bars of the time-domain runs (the stage lines: ``echo``)
     echo : callable taking a stage line (default: print to stdout, flushed)
 
     Returns
@@ -133,8 +134,8 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     lengths = SHORT if short else FULL
     if short:
         rail, support = rail or DEFAULT_RAIL, support or DEFAULT_SUPPORT
-    sim = Simulation(DEFAULT_SCENARIO if short else scenario, cache_dir=cache_dir, rail_model=rail,
-                     wheelset_model=wheelset, support=support, **(overrides or {}))
+    sim = Simulation(DEFAULT_SCENARIO if short else scenario, cache_dir=cache_dir, progress=False, rail_model=rail,
+                     wheelset_model=wheelset, support=support, **(overrides or {}))   # the job prints its stages
     loaded = sim.scenario
     table_duration = None if short else loaded.simulation.get("duration_s")
     options = simulation_options(loaded, duration_s if duration_s is not None else

@@ -70,8 +70,16 @@ def stiffness_sweep(element, summaries, path):
     save_figure(fig, path)
 
 
+#: Points per history line above which a panel shows the min-max envelope per bin instead of every sample.
+ENVELOPE_POINTS = 4000
+#: PSD values below this fraction of a channel's largest are not drawn (the zeros beyond the excitation's
+#: cut-off would stretch a log axis to round-off).
+PSD_FLOOR = 1e-14
+
+
 def frequency_psds(result, folder, title=""):
-    """PSDs of wheel-rail force, bogie, wheelset and rail acceleration (paper Fig. 7 style), one PNG."""
+    """PSDs of wheel-rail force, bogie, wheelset and rail acceleration (paper Fig. 7 style, log-log), one PNG;
+    the first channel of each output (wheelset 1 right, bogie 1)."""
     from pathlib import Path
 
     plt = pyplot()
@@ -79,8 +87,9 @@ def frequency_psds(result, folder, title=""):
               ("wheelset_acc", "wheelset acceleration"), ("rail_acc", "rail acceleration")]
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     for ax, (name, label) in zip(axes.ravel(), panels):
-        ax.semilogy(result.freq_hz, result.psd[name][:, 0], lw=0.8)
-        ax.set_title(label, fontsize=9)
+        psd = np.asarray(result.psd[name][:, 0], dtype=float)
+        ax.loglog(result.freq_hz, np.where(psd > PSD_FLOOR * psd.max(), psd, np.nan), lw=0.8)
+        ax.set_title(f"{label} (first channel)", fontsize=9)
         ax.set_ylabel(f"PSD ({result.units[name]})", fontsize=8)
         ax.grid(alpha=0.3, which="both")
     for ax in axes[1]:
@@ -90,29 +99,47 @@ def frequency_psds(result, folder, title=""):
     save_figure(fig, Path(folder) / FREQUENCY_PSD_FILES[0])
 
 
+def envelope(t, y, max_points=ENVELOPE_POINTS):
+    """(t, low, high) of a history: every sample if there are at most ``max_points``, else the min and max per
+    bin of ``len(t) // max_points`` samples (the bin's first time), so that peaks survive the thinning."""
+    t, y = np.asarray(t), np.asarray(y)
+    size = max(1, len(t) // max_points)
+    if size == 1:
+        return t, y, y
+    n = len(t) // size * size
+    bins = y[:n].reshape(-1, size)
+    return t[:n:size], bins.min(axis=1), bins.max(axis=1)
+
+
 def time_histories(result, folder, title=""):
     """Histories of a time-domain run (`TimeResult`), one PNG each: ``wheel_rail_force.png`` (kN),
     ``wheelset_acceleration.png`` and ``rail_acceleration.png`` (m/s^2, the wheels and the rail under
-    them), one line per wheel (wheelset j right / left). Returns the paths."""
+    them); one panel per wheelset (right and left wheel), a long record as its min-max envelope per bin
+    (`envelope`). Returns the paths."""
     from pathlib import Path
 
     plt = pyplot()
     t_ms = np.asarray(result.time_s) * 1e3
-    labels = [f"ws{j + 1} {side}" for j in range(4) for side in ("R", "L")]
     force_png, wheelset_png, rail_png = TIME_HISTORY_FILES
     panels = [(force_png, result.force["wheel_rail"] * 1e-3, "wheel-rail force (kN)"),
               (wheelset_png, result.acceleration["wheelset"], "wheel acceleration (m/s$^2$)"),
-              (rail_png, result.acceleration["rail_contact"], "rail acceleration under the wheels (m/s$^2$)")]
+              (rail_png, result.acceleration["rail_contact"], "rail acceleration under the wheel (m/s$^2$)")]
     paths = []
     for name, values, label in panels:
-        fig, ax = plt.subplots(figsize=(8, 4.2))
-        for k in range(values.shape[1]):
-            ax.plot(t_ms, values[:, k], lw=0.8, ls="-" if k % 2 == 0 else "--", color=f"C{k // 2}", label=labels[k])
-        ax.set_xlabel("time (ms)")
-        ax.set_ylabel(label)
-        ax.set_title(f"{title}  [{result.status}]" if result.status != "completed" else title, fontsize=9)
-        ax.legend(fontsize=7, ncol=4)
-        ax.grid(alpha=0.3)
+        fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True, sharey=True)
+        for j, ax in enumerate(axes):
+            for side, (wheel, colour) in enumerate((("right", "C0"), ("left", "C1"))):
+                t, low, high = envelope(t_ms, values[:, 2 * j + side])
+                if low is high:
+                    ax.plot(t, low, lw=0.7, color=colour, label=wheel)
+                else:
+                    ax.fill_between(t, low, high, lw=0, color=colour, alpha=0.6, label=f"{wheel} (min-max envelope)")
+            ax.set_ylabel(f"wheelset {j + 1}", fontsize=8)
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7, ncol=2, loc="upper right")
+        axes[-1].set_xlabel("time (ms)")
+        fig.supylabel(label, fontsize=9)
+        fig.suptitle(f"{title}  [{result.status}]" if result.status != "completed" else title, fontsize=9)
         fig.tight_layout()
         path = Path(folder) / name
         save_figure(fig, path)

@@ -205,12 +205,12 @@ def run_command(args):
     from . import plotting
 
     if args.sweep:
-        summaries = sweep_sdof(element, mass, amplitude, SWEEP_FREQUENCIES_HZ, progress=True, **options)
+        summaries = sweep_sdof(element, mass, amplitude, SWEEP_FREQUENCIES_HZ, progress=not args.quiet, **options)
         output = {"element": args.element, "points": summaries}
         if args.plot_path:
             plotting.stiffness_sweep(element, summaries, args.plot_path)
     else:
-        result = simulate_sdof(element, mass, amplitude, freq, progress=True, **options)
+        result = simulate_sdof(element, mass, amplitude, freq, progress=not args.quiet, **options)
         output = {"element": args.element, **result.summary}
         if args.plot_path:
             plotting.hysteresis_loop(result, args.plot_path)

@@ -12,6 +12,8 @@ per `Simulation` and in its static equilibrium. Every result carries the resolve
 its hash (``spec_hash``) in its metadata, and so does its file.
 """
 
+import contextlib
+import sys
 import time
 from pathlib import Path
 
@@ -42,22 +44,37 @@ class Simulation:
     ----------
     spec : scenario name (``models/scenarios``), path, `ModelSpec` or its dict (`ModelSpec.to_dict`)
     cache_dir : modal-basis cache folder (default `cvts_mbs.modal.cache.default_cache_dir`)
+    progress : a line on stderr per long stage (bases, frequency solve) and the time domain's progress bar
     **overrides : scenario keys by dotted name (`cvts_mbs.spec.load_spec`)
     """
 
-    def __init__(self, spec, cache_dir=None, **overrides):
+    def __init__(self, spec, cache_dir=None, progress=True, **overrides):
         self.spec = load_spec(spec, **overrides)
         self.scenario = Scenario.from_spec(self.spec)
         self.cache_dir = cache_dir
+        self.progress = progress
         self._model = None
         self._static = None
+
+    @contextlib.contextmanager
+    def stage(self, label):
+        """``label ...`` on stderr, then the stage's wall time (with `progress`)."""
+        started = time.perf_counter()
+        if self.progress:
+            print(f"{label} ...", file=sys.stderr, flush=True)
+        yield
+        if self.progress:
+            print(f"  done in {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
 
     @property
     def model(self):
         """The coupled model (`build_model`) in its static equilibrium, built on first use."""
         if self._model is None:
-            self._model = build_model(self.scenario, cache_dir=self.cache_dir)
-            self._static = static_equilibrium(self._model)
+            s = self.scenario
+            with self.stage(f"modal bases ({s.rail_model} rails, {s.wheelset_model} wheelsets; computed or from the "
+                            "cache) and the coupled model"):
+                self._model = build_model(s, cache_dir=self.cache_dir)
+                self._static = static_equilibrium(self._model)
         return self._model
 
     @property
@@ -75,6 +92,7 @@ class Simulation:
         s = self.scenario
         return {"scenario": s.name, "scenario_file": s.source_file, "rail_model": s.rail_model,
                 "wheelset_model": s.wheelset_model, "support": s.support, "speed_m_s": s.speed_m_s,
+                "contact_model": s.contact_model, "contact_filter": s.contact_filter,
                 "spec_hash": self.spec.hash, "spec": self.spec.to_dict()}
 
     def frequency(self, friction=True, freq_hz=None):
@@ -90,17 +108,20 @@ class Simulation:
             low, high = self.scenario.frequency_band_hz
             step = self.scenario.frequency_step_hz
             freq_hz = np.arange(low, high + 0.5 * step, step)
-        result = solve_frequency(self.model, freq_hz, self.scenario.irregularity_spectrum(), friction=friction)
+        model = self.model
+        with self.stage(f"frequency solve: {np.size(freq_hz)} lines, {np.min(freq_hz):g}-{np.max(freq_hz):g} Hz"):
+            result = solve_frequency(model, freq_hz, self.scenario.irregularity_spectrum(), friction=friction)
         result.metadata = self.metadata() | frequency_summary(self, result, friction, time.perf_counter() - started)
         return result
 
     def simulate(self, duration_s=None, step_s=None, seed=None, record_every=None, irregularity=None, defects=None,
-                 friction=True, newton_tolerances=None, integrator=None, fd_scheme=None, engine=None, progress=True):
+                 friction=True, newton_tolerances=None, integrator=None, fd_scheme=None, engine=None, progress=None):
         """A time-domain run (`simulate`) of the scenario: random irregularity and its ``[[defects]]``.
 
         The options: the given values, else the scenario's ``[simulation]`` table, else the defaults
         (`simulation_options`); ``defects`` the names of the scenario's defects to apply (default all; ``()`` none).
-        Returns a `TimeResult` (its ``status`` says whether it completed; its metadata holds the options).
+        ``progress``: the progress bar (default: the simulation's `progress`). Returns a `TimeResult` (its
+        ``status`` says whether it completed; its metadata holds the options).
         """
         from .excitation.defects import load_defects
         from .solvers.time_domain import simulate
@@ -117,16 +138,18 @@ class Simulation:
         metadata = self.metadata() | {"irregularity": options["irregularity"],
                                       "seed": options["seed"] if options["irregularity"] else None, "defects": chosen}
         return simulate(model, options["duration_s"], options["step_s"], profile=profile, defects=loaded,
-                        friction=friction, record_every=options["record_every"], progress=progress,
+                        friction=friction, record_every=options["record_every"],
+                        progress=self.progress if progress is None else progress,
                         newton_tolerances=options["newton_tolerances"], integrator=options["integrator"],
                         scheme=options["fd_scheme"], engine=options["engine"], metadata=metadata)
 
-    def crosscheck(self, step_s=DEFAULT_STEP_S, period_s=0.2, periods=2, f_max_hz=2000.0, progress=True,
+    def crosscheck(self, step_s=DEFAULT_STEP_S, period_s=0.2, periods=2, f_max_hz=2000.0, progress=None,
                    integrator=DEFAULT_INTEGRATOR, scheme=DEFAULT_FD_SCHEME, engine=None):
         """The linear cross-check of the time domain against the frequency solver (`linear_crosscheck`)."""
         from .crosscheck import linear_crosscheck
 
-        return linear_crosscheck(self.model, step_s, period_s, periods, f_max_hz, progress=progress,
+        return linear_crosscheck(self.model, step_s, period_s, periods, f_max_hz,
+                                 progress=self.progress if progress is None else progress,
                                  integrator=integrator, scheme=scheme, engine=engine)
 
 
@@ -185,16 +208,25 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
 
 
 def random_profile(model, duration_s, seed):
-    """Seeded sample (`ProfileSample`) of the scenario's vertical German high-speed spectrum covering
-    every wheel's path over ``duration_s``: rail positions 0 .. V T + the largest wheel lag
-    (`contact_inputs`), and at least the longest wavelength (the FFT sample's period must hold it);
-    spacing a tenth of the shortest wavelength."""
-    from .excitation import sample_profile
+    """Seeded sample (`ProfileSample`) of the scenario's vertical German high-speed spectrum (the rail's own,
+    `Scenario.irregularity_spectrum` not at the contact) covering every wheel's path over ``duration_s``: rail
+    positions 0 .. V T + the largest wheel lag (`contact_inputs`), and at least the longest wavelength (the FFT
+    sample's period must hold it); spacing a tenth of the shortest wavelength. With ``contact.contact_filter``
+    the sample averaged over the Hertz patch (`filter_profile` of its periodic spline, the contact filter's
+    time-domain form): the profile the contacts see."""
+    from .excitation import ProfileSample, sample_profile
+    from .excitation.trajectory import filter_profile
 
     scenario = model.scenario
     shortest, longest = scenario.wavelength_band_m
     length = max(scenario.speed_m_s * duration_s + float(np.max(model.wheel_lags_m)), longest)
-    return sample_profile(scenario.irregularity_spectrum(), length, shortest / SAMPLES_PER_WAVELENGTH, seed=seed)
+    sample = sample_profile(scenario.irregularity_spectrum(at_contact=False), length,
+                            shortest / SAMPLES_PER_WAVELENGTH, seed=seed)
+    if not scenario.contact_filter:
+        return sample
+    filtered = filter_profile(sample.positions_m, sample.profile_m, scenario.contact_averaging_half_length_m(),
+                              period_m=sample.period_m)
+    return ProfileSample(sample.positions_m, filtered, sample.period_m)
 
 
 def time_summary(result, defect_names=()):

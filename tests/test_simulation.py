@@ -57,3 +57,23 @@ def test_simulate_equals_the_pipeline_by_hand_and_saves_its_spec(sim, by_hand, t
 def test_bad_input_is_reported_before_any_work():
     with pytest.raises(InputError, match=r"^track\.n_pad: no such scenario key \(did you mean n_pads\?\)$"):
         cvts_mbs.Simulation("refined_300kmh", **{"track.n_pad": 16})
+
+
+def test_long_stages_are_labelled_on_stderr_unless_quiet(sim, capsys):
+    loud = cvts_mbs.Simulation(sim.spec, cache_dir=sim.cache_dir)
+    loud.frequency(freq_hz=np.arange(10.0, 100.0, 30.0))
+    err = capsys.readouterr().err
+    assert "modal bases (beam rails, elastic wheelsets" in err and "frequency solve: 3 lines, 10-70 Hz" in err
+    assert "done in" in err
+    quiet = cvts_mbs.Simulation(sim.spec, cache_dir=sim.cache_dir, progress=False)
+    quiet.frequency(freq_hz=np.arange(10.0, 100.0, 30.0))
+    assert capsys.readouterr().err == ""
+
+
+def test_every_command_takes_quiet():
+    from cvts_mbs.cli import build_parser
+
+    parser = build_parser()
+    for argv in (["frequency", "refined_300kmh"], ["simulate", "refined_300kmh", "--out", "a.h5", "--json", "a.json"],
+                 ["run"], ["sdof"], ["modes", "wheelset", "--elastic", "--n-modes", "3", "--json", "m.json"]):
+        assert parser.parse_args(argv + ["--quiet"]).quiet

@@ -45,7 +45,7 @@ from cvts_mbs import plotting  # noqa: E402
 from cvts_mbs.crosscheck import (CHANNELS, SIGNIFICANT, frequency_frfs, frf_errors,  # noqa: E402
                                  linear_crosscheck, octave_band_ratios, random_crosscheck, run_label)
 from cvts_mbs.io import write_json  # noqa: E402
-from cvts_mbs.model import build_model, load_scenario  # noqa: E402
+from cvts_mbs.simulation import Simulation  # noqa: E402
 from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR  # noqa: E402
 
 
@@ -125,7 +125,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    model = build_model(load_scenario(args.scenario, rail_model=args.rail, support=args.support))
+    model = Simulation(args.scenario, rail_model=args.rail, support=args.support).model
     summary = {"scenario": args.scenario, "rail": args.rail, "support": args.support, "step_s": args.step}
     runs = [linear_crosscheck(model, step, args.period, args.periods, 2000.0, integrator=integrator, scheme=scheme)
             for step, integrator, scheme in ((args.step, *ACCURATE), (args.step, "generalized-alpha", "gl"),

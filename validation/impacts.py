@@ -51,11 +51,7 @@ from cvts_mbs import plotting
 from cvts_mbs.excitation.defects import load_defects
 from cvts_mbs.io import write_json
 from cvts_mbs.modal.rails import load_rail
-from cvts_mbs.modal.wheelset import load_wheelset
-from cvts_mbs.model import build_model, load_scenario
-from cvts_mbs.results import write_time_results
-from cvts_mbs.simulation import FD_SCHEME_CHOICES, INTEGRATOR_CHOICES, simulation_options, time_summary
-from cvts_mbs.solvers.time_domain import simulate
+from cvts_mbs.simulation import FD_SCHEME_CHOICES, INTEGRATOR_CHOICES, Simulation, time_summary
 
 SCENARIOS = ("wheel_flat_100kmh", "dipped_joint_200kmh")
 #: Low-pass cut-off separating P2 (the ~60 Hz wheel-on-track bounce) from P1 (~0.5-1 kHz), Hz.
@@ -119,18 +115,13 @@ def linear_dip_response(times_s, static_N, kinks, track):
 
 
 def run_scenario(name, args, out):
-    scenario = load_scenario(name, rail_model=args.rail, support=args.support)
-    options = simulation_options(scenario, integrator=args.integrator, fd_scheme=args.fd_scheme)
-    radius = load_wheelset(scenario.vehicle.wheelset).wheel_radius_m
-    defects = load_defects(scenario.defects, radius)
-    model = build_model(scenario, cache_dir=args.cache_dir)
+    sim = Simulation(name, cache_dir=args.cache_dir, rail_model=args.rail, support=args.support)
+    scenario, model = sim.scenario, sim.model
     started = time.perf_counter()
-    result = simulate(model, options["duration_s"], options["step_s"], defects=defects,
-                      record_every=options["record_every"], progress=False, integrator=options["integrator"],
-                      scheme=options["fd_scheme"], engine=options["engine"], metadata={"scenario_file": scenario.source_file})
+    result = sim.simulate(integrator=args.integrator, fd_scheme=args.fd_scheme, progress=False)
     wall = time.perf_counter() - started
-    write_time_results(out / f"{name}.h5", result)
-    plotting.time_histories(result, out / name, title=f"{name}: {scenario.rail_model} rail, {scenario.support} support")
+    result.save(out / f"{name}.h5")
+    result.plot(out / name, title=f"{name}: {scenario.rail_model} rail, {scenario.support} support")
     summary = time_summary(result, [d["name"] for d in scenario.defects])
     force = result.force["wheel_rail"][:, 0]
     sos = signal.butter(4, P2_LOWPASS_HZ, fs=1 / np.median(np.diff(result.time_s)), output="sos")

@@ -5,6 +5,7 @@ The basis goes to ``--out`` (HDF5, `ModalBasis.save`; optional for the wheelset)
 cache status. A wheelset comes from ``--vehicle`` (a name or a path) or ``--model-file`` (a path).
 """
 
+import sys
 import time
 from pathlib import Path
 
@@ -93,6 +94,9 @@ def _build(args, builder, inputs, model_files):
         path = cache_file(builder, inputs, args.cache_dir, depends_on=model_files)
         hit = path.is_file()
         basis = cached_basis(builder, inputs, args.cache_dir, depends_on=model_files)
+    if not args.quiet:
+        print(f"modal basis ({builder.__name__}): {basis.n_modes} modes {'from the cache' if hit else 'computed'} in "
+              f"{time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
     if args.out is not None:
         basis.save(args.out)
     summary = {"body": basis.metadata.get("body"), "model": basis.metadata.get("model"),

@@ -1,11 +1,12 @@
 """``cvts-mbs frequency``: steady-state FRFs and random-vibration PSDs of a scenario;
 ``cvts-mbs simulate``: a time-domain run of a scenario (random irregularity and discrete defects)."""
 
+import argparse
 import time
 
 from ..errors import SolverError
 from ..simulation import DEFAULT_SEED, FD_SCHEME_CHOICES, INTEGRATOR_CHOICES
-from ..spec import ENGINES
+from ..spec import CONTACT_MODELS, ENGINES
 from .time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, DEFAULT_STEP_S, NEWTON_TOLERANCES
 
 
@@ -16,12 +17,28 @@ def register(subparsers):
     parser.add_argument("--wheelset", choices=("elastic", "rigid"), help="wheelset model (default: scenario)")
     parser.add_argument("--support", choices=("surface", "point"), help="railpad support (default: scenario)")
     parser.add_argument("--no-friction", action="store_true", help="leave out the Berg friction")
+    add_contact_arguments(parser)
     parser.add_argument("--cache-dir", help="modal basis cache directory")
     parser.add_argument("--out", help="HDF5 results file")
     parser.add_argument("--json", dest="json_path", help="JSON summary")
     parser.add_argument("--plot", dest="plot_dir", help="folder for PNG figures")
     parser.set_defaults(func=run_command)
     register_simulate(subparsers)
+
+
+def add_contact_arguments(parser):
+    """``--contact-model`` and ``--contact-filter/--no-contact-filter`` ([contact] model, contact_filter)."""
+    parser.add_argument("--contact-model", choices=CONTACT_MODELS,
+                        help="wheel-rail contact: point Hertz on the combined profile, on the wheel-centre trajectory, "
+                             "or the Winkler bedding of the contact zone (default: scenario, else hertz)")
+    parser.add_argument("--contact-filter", action=argparse.BooleanOptionalAction,
+                        help="average the random irregularity over the Hertz contact patch (default: scenario, "
+                             "else off)")
+
+
+def contact_overrides(args):
+    """The scenario overrides of the contact flags (`cvts_mbs.spec.load_spec`)."""
+    return {"contact.model": args.contact_model, "contact.contact_filter": args.contact_filter}
 
 
 def run_command(args):
@@ -32,8 +49,8 @@ def run_command(args):
     check_outputs(files=[("--out", args.out), ("--json", args.json_path)],
                   folders=[("--plot", args.plot_dir, FREQUENCY_PSD_FILES)])
     started = time.perf_counter()
-    sim = Simulation(args.scenario, cache_dir=args.cache_dir, rail_model=args.rail, wheelset_model=args.wheelset,
-                     support=args.support)
+    sim = Simulation(args.scenario, cache_dir=args.cache_dir, progress=not args.quiet, rail_model=args.rail,
+                     wheelset_model=args.wheelset, support=args.support, **contact_overrides(args))
     result = sim.frequency(friction=not args.no_friction)
     result.metadata["wall_time_s"] = time.perf_counter() - started
     summary = {key: value for key, value in result.metadata.items() if key != "spec"}
@@ -64,6 +81,7 @@ def register_simulate(subparsers):
     parser.add_argument("--seed", type=int, help=f"seed of the random profile (default: scenario, else {DEFAULT_SEED})")
     parser.add_argument("--no-irregularity", action="store_true", help="smooth track (only the defects)")
     parser.add_argument("--no-friction", action="store_true", help="leave out the Berg friction")
+    add_contact_arguments(parser)
     parser.add_argument("--record-every", type=int, help="keep every k-th step (default: scenario, else 1)")
     parser.add_argument("--newton-tolerances", type=float, nargs=2, metavar=("RELATIVE", "ABSOLUTE_N"),
                         help="Newton tolerances (default: scenario, else %g %g; outputs more than ~120 dB below "
@@ -82,7 +100,6 @@ def register_simulate(subparsers):
     parser.add_argument("--out", required=True, help="HDF5 results file")
     parser.add_argument("--json", dest="json_path", required=True, help="JSON summary")
     parser.add_argument("--plot", dest="plot_dir", help="folder for PNG figures")
-    parser.add_argument("--progress", action="store_true", help="show a progress bar")
     parser.set_defaults(func=run_simulate)
 
 
@@ -94,12 +111,11 @@ def run_simulate(args):
     check_outputs(files=[("--out", args.out), ("--json", args.json_path)],
                   folders=[("--plot", args.plot_dir, TIME_HISTORY_FILES)])
     started = time.perf_counter()
-    sim = Simulation(args.scenario, cache_dir=args.cache_dir, rail_model=args.rail, wheelset_model=args.wheelset,
-                     support=args.support)
+    sim = Simulation(args.scenario, cache_dir=args.cache_dir, progress=not args.quiet, rail_model=args.rail,
+                     wheelset_model=args.wheelset, support=args.support, **contact_overrides(args))
     result = sim.simulate(args.duration, args.dt, args.seed, args.record_every, False if args.no_irregularity else None,
                           defects=args.defects, friction=not args.no_friction, newton_tolerances=args.newton_tolerances,
-                          integrator=args.integrator, fd_scheme=args.fd_scheme, engine=args.engine,
-                          progress=args.progress)
+                          integrator=args.integrator, fd_scheme=args.fd_scheme, engine=args.engine)
     result.save(args.out)
     summary = time_summary(result, [d["name"] for d in result.metadata["defects"]])
     summary["wall_time_s"] = time.perf_counter() - started
