@@ -25,7 +25,7 @@ and with Zhai's, at `COUPLED_STEP_HZ` steps; writes ``coupled.json`` and a table
 
 ``--quick``: fewer generations of the global search (for a smoke run). Writes ``wheelset_fit.json`` and
 ``wheelset_fit.md``; the fit takes about 5 min on one core of a shared 2-core machine, ``--coupled`` adds
-about 3 min.
+about 1 min (modal bases cached).
 """
 
 import argparse
@@ -193,7 +193,7 @@ def markdown(fitted, values, objective, files, wall_s):
     for name, low, high, source in PARAMETERS:
         lines.append(f"| {name} | {values[name]:.4g} | {files.get(name, float('nan')):.4g} | {low:g}-{high:g} | "
                      f"{source} |")
-    for label, s in (("fitted (unrounded)", fitted), ("model file", files["summary"])):
+    for label, s in (("fitted (lengths to 0.1 mm)", fitted), ("model file", files["summary"])):
         lines += ["", f"## {label}", "",
                   f"total mass {s['total_mass_kg']:.1f} kg (axle {s['axle_mass_kg']:.1f}, wheel "
                   f"{s['wheel_mass_kg']:.1f}, axle box {s['axle_box_mass_kg']:.1f}), roll inertia "
@@ -225,14 +225,11 @@ def coupled_effect(wheelset_file=None, step_hz=COUPLED_STEP_HZ, cache_dir=None):
     wheelset of ``wheelset_file`` (None: the vehicle's own, Zhai's). Returns its ``values``."""
     import paper_comparison as paper   # validation/paper_comparison.py, beside this script
 
-    def with_wheelset(scenario):
-        vehicle = dataclasses.replace(scenario.vehicle, wheelset=str(wheelset_file))
-        return dataclasses.replace(scenario, vehicle=vehicle)
-
     low, high = paper.load_scenario(paper.SCENARIO).frequency_band_hz
     freq = np.arange(low, high + 0.5 * step_hz, step_hz)
-    variants = {name: paper.VARIANTS[name] for name in ("refined", "rigid_wheelset")}
-    solved = paper.solve_variants(freq, variants, cache_dir, adjust=with_wheelset if wheelset_file else None)
+    wheelset = {} if wheelset_file is None else {"vehicle.wheelset": str(wheelset_file)}   # a scenario override
+    variants = {name: {**paper.VARIANTS[name], **wheelset} for name in ("refined", "rigid_wheelset")}
+    solved = paper.solve_variants(freq, variants, cache_dir)
     return paper.wheelset_comparison(solved["refined"], solved["rigid_wheelset"])["values"]
 
 
