@@ -1,5 +1,7 @@
 """Elastic and rigid wheelset: rigid modes, mass data, bending frequencies vs a transfer-matrix solution."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -11,6 +13,18 @@ from cvts_mbs.modal.wheelset import load_wheelset, wheelset_basis, wheelset_matr
 
 WHEELSET = load_wheelset("wheelset_highspeed")
 B, D_W = WHEELSET.contact_half_distance_m, WHEELSET.journal_half_distance_m
+
+
+@pytest.mark.parametrize("half_length_m", [1.09, 1.0682099901375905])
+def test_the_mesh_spans_the_whole_axle_and_carries_its_mass(half_length_m):
+    """Also for ends whose rounding to the break-point precision lands inside the axle (they were lost)."""
+    stations = (-half_length_m, *WHEELSET.stations_m[1:-1], half_length_m)
+    wheelset = dataclasses.replace(WHEELSET, stations_m=stations)
+    _, mass, nodes, _ = wheelset_matrices(wheelset, 0.02)
+    assert nodes[0] == pytest.approx(-half_length_m, abs=1e-12) and nodes[-1] == pytest.approx(half_length_m, abs=1e-12)
+    translation = np.zeros(mass.shape[0])
+    translation[0::2] = 1.0                   # unit vertical displacement of every node (DOFs: w, theta per node)
+    assert translation @ mass @ translation == pytest.approx(wheelset.total_mass_kg, rel=1e-10)
 
 
 def test_rigid_modes_are_zero_frequency_modes_of_the_stiffness():

@@ -103,7 +103,8 @@ def _mesh(wheelset, element_size_m):
     """Node positions (n_nodes,) with nodes at every station, at 0, +-b and +-d_w; element segment index."""
     b, d_w = wheelset.contact_half_distance_m, wheelset.journal_half_distance_m
     breaks = np.unique(np.round(np.r_[wheelset.stations_m, 0.0, -b, b, -d_w, d_w], 12))
-    breaks = breaks[(breaks >= wheelset.stations_m[0]) & (breaks <= wheelset.stations_m[-1])]
+    ends = np.round(np.array(wheelset.stations_m)[[0, -1]], 12)    # rounded alike: the axle ends stay nodes
+    breaks = breaks[(breaks >= ends[0]) & (breaks <= ends[1])]
     pieces = [np.linspace(a, c, math.ceil((c - a) / element_size_m - 1e-9) + 1)[:-1]
               for a, c in zip(breaks[:-1], breaks[1:])]
     nodes = np.r_[np.concatenate(pieces), breaks[-1]]
