@@ -30,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .elements.contact import HertzContact, hertz_coefficient
+from .elements.contact_models import WinklerContact
 from .elements.fractional import FractionalZener
 from .elements.friction import BergFriction
 from .elements.rubber import RubberElement
@@ -109,6 +110,8 @@ class Scenario:
     wheelset_modes_f_max_hz: float
     speed_m_s: float
     tread: str
+    contact_model: str
+    contact_filter: bool
     irregularity_level: str
     wavelength_band_m: tuple
     frequency_band_hz: tuple
@@ -125,16 +128,57 @@ class Scenario:
                    rail=spec.rail.file or spec.rail.name, excitation=GermanSpectrumModel.from_spec(spec.excitation),
                    rail_model=options.rail_model, wheelset_model=options.wheelset_model, support=options.support,
                    wheelset_modes_f_max_hz=options.wheelset_modes_f_max_hz, speed_m_s=spec.speed_m_s,
-                   tread=spec.contact.tread, irregularity_level=irregularity.level,
+                   tread=spec.contact.tread, contact_model=spec.contact.model,
+                   contact_filter=spec.contact.contact_filter, irregularity_level=irregularity.level,
                    wavelength_band_m=(irregularity.wavelength_min_m, irregularity.wavelength_max_m),
                    frequency_band_hz=(frequency.f_min_hz, frequency.f_max_hz), frequency_step_hz=frequency.step_hz,
                    source_file=str(spec.source_file or spec.file or spec.name),
                    simulation=spec.simulation.model_dump(exclude_none=True), defects=spec.defects)
 
-    def irregularity_spectrum(self):
-        """The vertical German high-speed spectrum of the scenario's level and wavelength band."""
-        return german_high_speed_spectrum("vertical", self.irregularity_level, wavelength_band_m=self.wavelength_band_m,
-                                          model=self.excitation)
+    @property
+    def wheel_radius_m(self):
+        return self.spec.vehicle.wheelset.geometry.wheel_radius_m
+
+    @property
+    def hertz_coefficient_m_N(self):
+        """Hertz coefficient G (m/N^(2/3)) of the wheels' tread (`hertz_coefficient`)."""
+        return hertz_coefficient(self.wheel_radius_m, self.tread)
+
+    @property
+    def static_wheel_load_N(self):
+        """Static wheel load of the symmetric vehicle, N: (M_c / 8 + M_t / 4 + M_w / 2) g."""
+        from .modal.wheelset import WheelsetData
+
+        wheelset_mass = WheelsetData.from_spec(self.spec.vehicle.wheelset).total_mass_kg
+        return GRAVITY_M_S2 * (self.vehicle.car_mass_kg / 8 + self.vehicle.bogie_mass_kg / 4 + wheelset_mass / 2)
+
+    def contact_averaging_half_length_m(self):
+        """Half-length (m) over which the linearised contact averages the roughness, or None (a point):
+        the Hertz patch at the static load with the contact filter (`contact_patch_half_length_m`, the rail's
+        crown radius), the Winkler bed's static zone sqrt(2 R delta0) for ``winkler`` (its linearisation,
+        `cvts_mbs.elements.contact_models` notes)."""
+        from .elements.contact_models import contact_patch_half_length_m, winkler_static_zone_half_length_m
+
+        G, load = self.hertz_coefficient_m_N, self.static_wheel_load_N
+        if self.contact_model == "winkler":
+            return float(winkler_static_zone_half_length_m(G * load ** (2 / 3), self.wheel_radius_m))
+        if self.contact_filter:
+            return float(contact_patch_half_length_m(load, G, self.wheel_radius_m,
+                                                     self.spec.rail.section.crown_radius_m))
+        return None
+
+    def irregularity_spectrum(self, at_contact=True):
+        """The vertical German high-speed spectrum of the scenario's level and wavelength band; ``at_contact``
+        as the linearised contact sees it: through the averaging of `contact_averaging_half_length_m`
+        (`ContactFilteredSpectrum`), the spectrum of the frequency solver and the cross-check. Not
+        ``at_contact``: the rail's own, which the time domain samples (`cvts_mbs.simulation.random_profile`
+        filters the sample; the Winkler bed averages it itself)."""
+        from .excitation.trajectory import ContactFilteredSpectrum
+
+        spectrum = german_high_speed_spectrum("vertical", self.irregularity_level,
+                                              wavelength_band_m=self.wavelength_band_m, model=self.excitation)
+        half_length = self.contact_averaging_half_length_m() if at_contact else None
+        return spectrum if half_length is None else ContactFilteredSpectrum(spectrum, half_length)
 
 
 def load_track(name_or_path):
@@ -399,7 +443,6 @@ def build_model(scenario, cache_dir=None):
         contact_entries.append((k, blocks[f"rail_{side}"], rail_top[j]))
         contact_entries.append((k, blocks[f"wheelset_{j}"], -wheel[side]))
     contacts = rows_matrix(contact_entries, 8)
-    radius = scenario.spec.vehicle.wheelset.geometry.wheel_radius_m
 
     mass = np.ones(n_q)
     mass[vehicle_block] = np.diag(vehicle.mass_matrix())
@@ -430,8 +473,7 @@ def build_model(scenario, cache_dir=None):
         "primary": ForceGroup("primary", primary, _scaled_element(vehicle.primary, np.ones(8))),
         "pads": ForceGroup("pads", pad_rows, _scaled_element(track.pad, np.tile(shares, 2)),
                            owners=np.concatenate([pad_owner, pad_owner + track.n_pads]), shares=np.tile(shares, 2)),
-        "contacts": ForceGroup("contacts", contacts, HertzContact(np.full(8, hertz_coefficient(radius, scenario.tread)),
-                                                                  np.repeat(_contact_compliance(rail, contact_x), 2))),
+        "contacts": ForceGroup("contacts", contacts, contact_element(scenario, np.repeat(_contact_compliance(rail, contact_x), 2))),
         "end_dampers": ForceGroup("end_dampers", damper_rows, None, np.zeros(2 * damper_x.size),
                                   np.tile(damper_c, 2)),
     }
@@ -439,6 +481,26 @@ def build_model(scenario, cache_dir=None):
     return CoupledModel(scenario=scenario, wheelset=wheelset, rail=rail, blocks=blocks, mass=mass,
                         stiffness=stiffness, damping=sp.diags(modal_c).tocsr(), gravity=gravity, groups=groups,
                         contact_positions_m=contact_x, wheel_lags_m=contact_x[0] - contact_x, outputs=outputs)
+
+
+def contact_element(scenario, compliance):
+    """The 8 contacts' law in series with the rail's residual flexibility ``compliance`` (m/N): point Hertz
+    (``hertz``, ``hertz_trajectory``: the input differs, `cvts_mbs.solvers.time_domain.contact_input_table`) or
+    the Winkler beds (`WinklerContact`). The bed's zone must hold the smooth contact at 8 times the static load
+    (twice its static half-length X0) with at least 10 cells across X0 (force error within 1 %)."""
+    G = np.full(8, scenario.hertz_coefficient_m_N)
+    if scenario.contact_model != "winkler":
+        return HertzContact(G, compliance)
+    table = scenario.spec.contact
+    static_zone = scenario.contact_averaging_half_length_m()
+    if table.winkler_zone_half_length_m < 2 * static_zone:
+        raise InputError(f"contact.winkler_zone_half_length_m: must be >= {2 * static_zone:.3g} m (twice the static "
+                         f"zone sqrt(2 R delta0)), got {table.winkler_zone_half_length_m:g}")
+    cell_width = 2 * table.winkler_zone_half_length_m / table.winkler_cells
+    if 2 * static_zone / cell_width < 10:
+        raise InputError(f"contact.winkler_cells: must put >= 10 cells across the static zone ({2 * static_zone:.3g} m), "
+                         f"got {table.winkler_cells}")
+    return WinklerContact(G, scenario.wheel_radius_m, table.winkler_zone_half_length_m, table.winkler_cells, compliance)
 
 
 def output_rows(blocks, n_q, vehicle, wheel, rail, contact_x):
@@ -482,10 +544,8 @@ class StaticState:
 
 
 def analytic_wheel_load_N(model):
-    """Static wheel load of the symmetric vehicle, N: (M_c / 8 + M_t / 4 + M_w / 2) g."""
-    vehicle = model.scenario.vehicle
-    wheelset_mass = model.wheelset.metadata["total_mass_kg"]
-    return GRAVITY_M_S2 * (vehicle.car_mass_kg / 8 + vehicle.bogie_mass_kg / 4 + wheelset_mass / 2)
+    """Static wheel load of the symmetric vehicle, N (`Scenario.static_wheel_load_N`)."""
+    return model.scenario.static_wheel_load_N
 
 
 def gram(rows, weights):

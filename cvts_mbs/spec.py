@@ -44,6 +44,10 @@ ENGINES = ("cosim", "exudyn-monolithic")
 INTEGRATORS = ("generalized-alpha", "rk4")
 #: Hertz coefficient fits (`cvts_mbs.elements.contact.hertz_coefficient`).
 TREADS = ("conical", "worn")
+#: Wheel-rail contact models (issue #19): point Hertz on the combined profile, point Hertz on the wheel-centre
+#: trajectory of the combined profile (`cvts_mbs.excitation.trajectory`), the Winkler bedding of the contact zone
+#: (`cvts_mbs.elements.contact_models`).
+CONTACT_MODELS = ("hertz", "hertz_trajectory", "winkler")
 #: Options that an override may name without their table.
 OPTION_KEYS = ("rail_model", "wheelset_model", "support", "wheelset_modes_f_max_hz")
 
@@ -250,6 +254,7 @@ class RailSectionTable(Table):
     head_width_m: Positive
     shear_coefficient_vertical: UnitInterval
     shear_coefficient_lateral: UnitInterval
+    crown_radius_m: Positive | None = None
 
 
 class RailFile(ModelFile):
@@ -410,7 +415,26 @@ class RunningTable(Table):
 
 
 class ContactTable(Table):
+    """The wheel-rail contact (`cvts_mbs.model.Scenario`): the Hertz fit, the contact model, the contact filter
+    (the roughness averaged over the Hertz patch, which needs ``rail.section.crown_radius_m``) and the Winkler
+    bed's cells.
+
+    Winkler defaults: a zone of +-20 mm holds the smooth contact up to the approach L^2 / 2R, ~11 times the
+    static load of the high-speed car (X0 = 9.0 mm at 70 kN); 128 cells are 0.31 mm wide, 57 across the static
+    zone, a force error within 1 / 57^2 = 3e-4 (`cvts_mbs.elements.contact_models` notes)."""
+
     tread: Literal[TREADS] = "conical"
+    model: Literal[CONTACT_MODELS] = "hertz"
+    contact_filter: Annotated[bool, Strict()] = False
+    winkler_cells: Count = 128
+    winkler_zone_half_length_m: Positive = 0.02
+
+    @model_validator(mode="after")
+    def _filter_once(self):
+        if self.contact_filter and self.model == "winkler":
+            raise _rule("field", "contact_filter: must be false with model = 'winkler' (the bed averages the "
+                                 "profile over its contact zone itself)")
+        return self
 
 
 class IrregularityTable(Table):
@@ -479,6 +503,13 @@ class ModelSpec(ModelFile):
 
             load_defects(tables, wheelset.wheelset.geometry.wheel_radius_m, source=(info.context or {}).get("source", ""))
         return tables
+
+    @model_validator(mode="after")
+    def _crown_for_the_filter(self):
+        if self.contact.contact_filter and self.rail.section.crown_radius_m is None:
+            raise _rule("field", "rail.section.crown_radius_m: required for contact.contact_filter = true (the "
+                                 "Hertz patch's length)")
+        return self
 
     def to_dict(self):
         """The resolved tree as plain data (references inline; JSON- and TOML-compatible)."""

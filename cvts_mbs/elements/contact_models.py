@@ -26,6 +26,15 @@ integrand), each edge cell underestimates by (X / R) c^2 / 2 (c the edge's dista
 cell boundary, <= h / 2), so the relative force error lies in [-h^2 / (4 X^2), h^2 / (8 X^2)]:
 second order in h = dx, at most 1 / n_c^2 with n_c = 2X / h cells across the contact.
 
+In the solvers (`WinklerContact`) the bed is in series with the rail's residual flexibility c, as the
+Hertz law is (`cvts_mbs.elements.contact`): the approach d of the modal coordinates splits into the
+bed's approach u and c F(u). Linearised at a smooth static contact the bed is a spring of k dx times
+the compressed cells (Hertz's 1.5 C_H delta0^(1/2) up to the discretisation) fed with the profile
+averaged over its static zone [-X0, X0]: the contact filter sin(k X0) / (k X0)
+(`cvts_mbs.excitation.trajectory.contact_filter_gain`) with X0 = sqrt(2 R delta0), sqrt(2) times the
+circular Hertz patch's sqrt(R delta0) (a Winkler bed matched to Hertz's force is longer than Hertz's
+patch: Johnson 1985, §5.8).
+
 Contact patch (Hertz; Johnson 1985, ch. 3-4). The ellipse of a wheel of rolling radius R_w on a rail
 of crown radius R_r, the tread straight laterally (conical) and the rail straight along x: the gap
 is A x^2 + B y^2 with A = 1 / (2 R_w), B = 1 / (2 R_r). For the ellipsoidal pressure on the semi-axes
@@ -44,6 +53,7 @@ from scipy.special import ellipk, elliprd
 
 from .. import checks
 from ..errors import InputError
+from .contact import HertzContact
 
 #: Bisection steps of the eccentricity in Eq. (3): m to 2^-60.
 _ECCENTRICITY_STEPS = 60
@@ -89,6 +99,81 @@ def winkler_contact_force(approach_m, cell_profile_m, cell_positions_m, cell_wid
     compressed = deflection > 0
     force = cell_stiffness * np.sum(np.where(compressed, deflection, 0.0), axis=-1)
     return force, cell_stiffness * np.count_nonzero(compressed, axis=-1)
+
+
+def winkler_static_zone_half_length_m(approach_m, wheel_radius_m):
+    """Half-length X = sqrt(2 R delta) (m) of a smooth Winkler contact at the approach delta (m),
+    Eq. (2) of the module notes: the edge of the compressed cells."""
+    return np.sqrt(2 * checks.positive("wheel_radius_m", wheel_radius_m) * checks.positive("approach_m", approach_m))
+
+
+class WinklerContact:
+    """Winkler beds (Eq. 1 of the module notes) of the 8 contacts, each in series with the rail's
+    residual flexibility c (m/N), for the solvers; the interface of `HertzContact`.
+
+    Parameters
+    ----------
+    G : (n,) Hertz coefficients, m/N^(2/3) (the modulus by `winkler_bedding_modulus`)
+    wheel_radius_m : rolling radius R, m
+    zone_half_length_m, n_cells : the cells (`winkler_cells`)
+    compliance : (n,) series compliance c, m/N (>= 0)
+
+    The linearisation (`linear_stiffness`, `static_approach`) is Hertz's with the same G and c: the
+    bed's tangent at a smooth static approach is Hertz's up to its discretisation (module notes).
+    """
+
+    #: Newton steps at most for u + c F(u) = d: u + c F(u) is convex and piecewise linear in u, so
+    #: Newton from u = d converges from above and ends exactly once the compressed cells stop changing.
+    ITERATIONS = 60
+
+    def __init__(self, G, wheel_radius_m, zone_half_length_m, n_cells, compliance=0.0):
+        self.hertz = HertzContact(G, compliance)
+        self.G, self.compliance = self.hertz.G, self.hertz.compliance
+        self.wheel_radius_m = float(checks.positive("wheel_radius_m", wheel_radius_m))
+        self.cell_positions_m, self.cell_width_m = winkler_cells(zone_half_length_m, n_cells)
+        self.zone_half_length_m = float(zone_half_length_m)
+        self.cell_gap_m = self.cell_positions_m**2 / (2 * self.wheel_radius_m)
+        self.cell_stiffness_N_m = winkler_bedding_modulus(self.G, self.wheel_radius_m) * self.cell_width_m
+
+    def _bed(self, approach, cell_profile):
+        """Force (N) and tangent (N/m) of the beds alone at their approaches u (m)."""
+        deflection = np.asarray(approach)[..., None] + cell_profile - self.cell_gap_m
+        compressed = deflection > 0
+        return (self.cell_stiffness_N_m * np.sum(np.where(compressed, deflection, 0.0), axis=-1),
+                self.cell_stiffness_N_m * np.count_nonzero(compressed, axis=-1))
+
+    def _solve(self, approach, cell_profile):
+        """Bed approach u with u + c F(u) = d (Newton, see `ITERATIONS`), its force and tangent."""
+        d = np.asarray(approach, dtype=float)
+        profile = np.zeros(self.cell_gap_m.size) if cell_profile is None else np.asarray(cell_profile, dtype=float)
+        u = d
+        force, tangent = self._bed(u, profile)
+        tolerance = 1e-13 * np.maximum(np.abs(d), 1e-12)
+        for _ in range(self.ITERATIONS):
+            residual = u + self.compliance * force - d
+            if np.all(np.abs(residual) <= tolerance):
+                break
+            u = u - residual / (1 + self.compliance * tangent)
+            force, tangent = self._bed(u, profile)
+        return force, tangent
+
+    def force(self, approach, cell_profile=None):
+        """Contact forces (N, compression positive) at the approaches d (m, (n,)) of the contact points with
+        the combined profile ``cell_profile`` (m, (n, n_cells); None: smooth)."""
+        return self._solve(approach, cell_profile)[0]
+
+    def tangent(self, approach, cell_profile=None):
+        """dF/dd (N/m): the beds' tangent in series with the compliance."""
+        k_bed = self._solve(approach, cell_profile)[1]
+        return k_bed / (1 + self.compliance * k_bed)
+
+    def static_approach(self, P0):
+        """Hertz's static approach (m) at the loads P0 (N), `HertzContact.static_approach`."""
+        return self.hertz.static_approach(P0)
+
+    def linear_stiffness(self, P0):
+        """Hertz's linearised stiffness (N/m) at the loads P0 (N), `HertzContact.linear_stiffness`."""
+        return self.hertz.linear_stiffness(P0)
 
 
 def contact_ellipse_semi_axes_m(approach_m, wheel_radius_m, rail_crown_radius_m):

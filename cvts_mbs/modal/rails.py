@@ -22,6 +22,7 @@ class RailSection:
     shear_coefficient_vertical: float
     shear_coefficient_lateral: float
     source_file: str
+    crown_radius_m: float | None = None     # the head's crown radius (the Hertz patch; not the modal bases)
 
     @classmethod
     def from_spec(cls, spec):

@@ -28,9 +28,11 @@ import numpy as np
 
 from .. import checks
 from ..elements.contact import LinearisedContact
+from ..elements.contact_models import WinklerContact
 from ..errors import SolverError
 from .kernels import berg_commit, vehicle_forces
-from .time_domain import INPUT_SAMPLES_PER_STEP, VehicleSide, contact_law, pad_friction_stepper, step_fraction
+from .time_domain import (INPUT_SAMPLES_PER_STEP, VehicleSide, contact_forces, contact_law, contact_lost,
+                          pad_friction_stepper, step_fraction)
 from .track import TrackSubstructure, pad_zener_stepper
 
 #: Convergence of the per-callback contact and pad-friction solve, N (largest force residual).
@@ -54,24 +56,29 @@ class CompiledBerg:
 class CosimForces:
     """Vehicle-side forces of the co-simulation and the track substructure beside them.
 
-    Parameters as `CoupledForces`, plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
+    Parameters as `CoupledForces` (``input_step_s`` follows from the integrator), plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
     vehicle's integrator) and ``integrator`` ("rk4" or "generalized-alpha", the vehicle's). Call with the
     vehicle-side state (q, v, t) for the generalized forces on the vehicle's coordinates; `accept` once per
     accepted step.
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
-                 scheme="gl", spectral_radius=0.9, integrator="generalized-alpha"):
+                 scheme="gl", spectral_radius=0.9, integrator="generalized-alpha", input_lead=0):
         q0 = np.asarray(static_q, dtype=float)
         self.model = model
         self.explicit = checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP) == "rk4"
         self.vehicle_side = side = VehicleSide(model, q0, step_s, contact_input, friction, memory, scheme,
-                                               step_s / INPUT_SAMPLES_PER_STEP[integrator])
+                                               step_s / INPUT_SAMPLES_PER_STEP[integrator], input_lead)
         self.step_s = side.step_s
         self.committed_steps = 0
         law = contact_law(model, q0, contact)
+        # the compiled law (`contact_force_law`): kind, its three parameters, the cells' gaps (Winkler only)
+        self._cell_gap, self._no_cells = np.zeros(0), np.zeros((8, 0))
         if isinstance(law, LinearisedContact):
             self._contact = (1, law.static_load, law.stiffness, law.static_approach_m)
+        elif isinstance(law, WinklerContact):
+            self._contact = (2, law.cell_stiffness_N_m, law.compliance, np.zeros(8))
+            self._cell_gap = law.cell_gap_m
         else:
             self._contact = (0, law.G, law.compliance, np.zeros(8))
         self.contact = law
@@ -93,7 +100,8 @@ class CosimForces:
         self._out = np.zeros(self.side.stop)
         self._deflections = np.zeros(side.rows.shape[0])
         d, _ = side.evaluate(q0[self.side], np.zeros(self.side.stop), 0.0)
-        self.contact_force = law.force(d["wheels"] + y0[:, :4].T.ravel() + side.irregularity(0.0))
+        self.contact_force = contact_forces(law, d["wheels"] + y0[:, :4].T.ravel() + side.point_input(0.0),
+                                            side.cell_profile(0.0))
         self.friction_force = np.zeros(2 * self.n_pads)
         self._committed = {"top": y0[:, :4].T.ravel(), "pad_mean": pad_mean,
                            "friction": self.friction_force.copy()}
@@ -162,11 +170,13 @@ class CosimForces:
         """The compiled vehicle-side evaluation (`vehicle_forces`); keeps the trial in ``_last``."""
         side = self.vehicle_side
         kind, first, second, third = self._contact
+        cells = side.cell_profile(t)
         iterations = vehicle_forces(
             np.ascontiguousarray(q), np.ascontiguousarray(v), side.rows, side.secondary_rate_rows,
             side.secondary.stiffness, side.secondary.damping, self._primary_gain, base, self.primary_friction.active,
-            self.primary_friction.state, side.gravity, side.load_rows, side.vehicle_stiffness, side.irregularity(t), top,
-            deflection0, compliance, kind, first, second, third, friction, self.pad_friction.state, contact_force,
+            self.primary_friction.state, side.gravity, side.load_rows, side.vehicle_stiffness, side.point_input(t), top,
+            deflection0, compliance, kind, first, second, third, self._no_cells if cells is None else cells,
+            self._cell_gap, friction, self.pad_friction.state, contact_force,
             friction_force, CONTACT_TOLERANCE_N, self._out, self._deflections, compliance is not self._no_compliance)
         if iterations == -1:
             raise SolverError(f"co-simulation: the contact and pad-friction solve did not converge at t = {t:.6g} s")
@@ -236,7 +246,7 @@ class CosimForces:
                   + self.primary_friction.commit(deflections[n_s:n_s + n_p]),
                   "wheel_rail": contact_force,
                   "pads": self.pad_output.commit(pad_mean) + self.pad_friction.commit(pad_mean),
-                  "contact_lost": approach <= 0}
+                  "contact_lost": contact_lost(self.contact, approach, contact_force)}
         self._update_committed_laws()
         self._committed = {"top": y[:, :4].T.ravel(), "pad_mean": pad_mean, "friction": friction_force}
         self.committed_steps += 1

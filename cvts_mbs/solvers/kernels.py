@@ -15,6 +15,8 @@ from numba import njit
 
 #: Newton iterations at most of the Hertz approach with series compliance (`HertzContact.ITERATIONS`).
 HERTZ_ITERATIONS = 12
+#: Newton steps at most of the Winkler beds with series compliance (`WinklerContact.ITERATIONS`).
+WINKLER_ITERATIONS = 60
 #: Iterations at most of the contact and pad-friction solve (`solve_contacts`).
 SOLVE_ITERATIONS = 60
 
@@ -45,6 +47,37 @@ def hertz_force(approach, G, compliance):
         force[i] = (u / g) ** 1.5
         k_hertz = 1.5 * np.sqrt(u) / g**1.5
         tangent[i] = k_hertz / (1.0 + c * k_hertz)
+    return force, tangent
+
+
+@njit(cache=True)
+def winkler_force(approach, cells, gap, cell_stiffness, compliance):
+    """Winkler beds' force F (N) and tangent dF/d(approach) (N/m) of each contact, in series with the
+    compliance c (`WinklerContact`): u + c F(u) = d by Newton from u = d, F(u) = s sum_i max(u + r_i - g_i, 0).
+
+    approach d (n,), m; cells r (n, n_cells) the combined profile under the cells, m; gap g (n_cells) the
+    wheel's x_i^2 / 2R, m; cell_stiffness s = k dx (n,), N/m; compliance c (n,), m/N."""
+    n = approach.size
+    force = np.zeros(n)
+    tangent = np.zeros(n)
+    for i in range(n):
+        d, c, s = approach[i], compliance[i], cell_stiffness[i]
+        tolerance = 1e-13 * max(abs(d), 1e-12)
+        u = d
+        for iteration in range(WINKLER_ITERATIONS + 1):
+            total = 0.0
+            count = 0
+            for j in range(gap.size):
+                deflection = u + cells[i, j] - gap[j]
+                if deflection > 0.0:
+                    total += deflection
+                    count += 1
+            residual = u + c * s * total - d
+            if abs(residual) <= tolerance or iteration == WINKLER_ITERATIONS:
+                break
+            u -= residual / (1.0 + c * s * count)
+        force[i] = s * total
+        tangent[i] = s * count / (1.0 + c * s * count)
     return force, tangent
 
 
@@ -257,12 +290,16 @@ def track_accept(constants, loads, load_response_t, aux_base, q_pred, v_pred, a_
 
 
 @njit(cache=True)
-def contact_force_law(kind, approach, first, second, third):
+def contact_force_law(kind, approach, first, second, third, cells, gap):
     """Contact forces (N) and tangents (N/m) at the approaches (m): kind 0 Hertz (`hertz_force`: first
     G, second the series compliance), kind 1 linearised about the static loads (`LinearisedContact`:
-    first P0 (N), second k (N/m), third the static approach (m); no loss of contact)."""
+    first P0 (N), second k (N/m), third the static approach (m); no loss of contact), kind 2 the Winkler
+    beds (`winkler_force`: first the cell stiffness k dx (N/m), second the series compliance, the cells'
+    profile ``cells`` (8, n_cells) and gaps ``gap`` (n_cells), m; unused by the point laws)."""
     if kind == 0:
         return hertz_force(approach, first, second)
+    if kind == 2:
+        return winkler_force(approach, cells, gap, first, second)
     return first + second * (approach - third), second.copy()
 
 
@@ -294,7 +331,7 @@ def solve_small(matrix, rhs):
 
 
 @njit(cache=True)
-def solve_contacts(kind, approach0, deflection0, compliance, first, second, third, friction, berg_state,
+def solve_contacts(kind, approach0, deflection0, compliance, first, second, third, cells, gap, friction, berg_state,
                    contact_force, friction_force, tolerance_N, implicit=True):
     """Contact forces p (8) and pad friction forces f (2 n_pads) at the end of a step, implicit through the
     track's one-step compliance.
@@ -307,13 +344,13 @@ def solve_contacts(kind, approach0, deflection0, compliance, first, second, thir
     friction (its one-step coupling, F_max / x2 times the compliance, is ~1e-3); ``contact_force`` and
     ``friction_force`` hold the start and return the solution, converged to ``tolerance_N``.
     ``berg_state`` (8, 2 n_pads): x0, x_last, f_last, direction, x_ref, f_ref, x2, f_max (`berg_trial`).
-    The contact law: ``kind``, ``first``, ``second``, ``third`` as `contact_force_law`.
+    The contact law: ``kind``, ``first``, ``second``, ``third``, ``cells``, ``gap`` as `contact_force_law`.
     Contact order: wheelset j right, left at 2j, 2j + 1; pads of rail 0, then rail 1.
     Not ``implicit`` (an explicit stage): the forces at approach0 and deflection0 themselves.
     Returns the iterations taken (-1 if not converged in SOLVE_ITERATIONS), and the contact tangents (8).
     """
     if not implicit:
-        force, tangent = contact_force_law(kind, approach0, first, second, third)
+        force, tangent = contact_force_law(kind, approach0, first, second, third, cells, gap)
         contact_force[:] = force
         if friction:
             f_new, _ = berg_trial(deflection0, berg_state[0], berg_state[1], berg_state[2], berg_state[3],
@@ -339,7 +376,7 @@ def solve_contacts(kind, approach0, deflection0, compliance, first, second, thir
                 approach[2 * j + rail] = approach0[2 * j + rail] + moved[j]
             for k in range(n_pads):
                 deflection[rail * n_pads + k] = deflection0[rail * n_pads + k] - moved[4 + k]
-        force, tangent = contact_force_law(kind, approach, first, second, third)
+        force, tangent = contact_force_law(kind, approach, first, second, third, cells, gap)
         largest = 0.0
         for rail in range(2):
             for j in range(4):
@@ -365,8 +402,8 @@ def solve_contacts(kind, approach0, deflection0, compliance, first, second, thir
 @njit(cache=True)
 def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain, primary_base, primary_friction,
                    primary_state, gravity, load_rows, vehicle_stiffness, irregularity, rail_top, deflection0,
-                   compliance, kind, first, second, third, friction, berg_state, contact_force, friction_force,
-                   tolerance_N, out, deflections, implicit):
+                   compliance, kind, first, second, third, cells, gap, friction, berg_state, contact_force,
+                   friction_force, tolerance_N, out, deflections, implicit):
     """Generalized forces on the vehicle's coordinates (`cvts_mbs.solvers.time_domain.VehicleSide.load`)
     at the trial state (q, v) of the co-simulation, with the contacts and pad friction solved through the
     track's one-step compliance (`solve_contacts`).
@@ -399,8 +436,8 @@ def vehicle_forces(q, v, rows, rate_rows, secondary_k, secondary_c, primary_gain
         approach0[k] = side[n_s + n_p + k] + irregularity[k] + rail_top[k]
     if not (np.all(np.isfinite(approach0)) and np.all(np.isfinite(element[:n_s + n_p]))):
         return -2
-    iterations, _ = solve_contacts(kind, approach0, deflection0, compliance, first, second, third, friction, berg_state,
-                                   contact_force, friction_force, tolerance_N, implicit)
+    iterations, _ = solve_contacts(kind, approach0, deflection0, compliance, first, second, third, cells, gap, friction,
+                                   berg_state, contact_force, friction_force, tolerance_N, implicit)
     for k in range(8):
         element[n_s + n_p + k] = contact_force[k]
     for i in range(side.size):

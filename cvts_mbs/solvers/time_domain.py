@@ -91,10 +91,11 @@ class VehicleSide:
     vehicle's longitudinal coupling stiffness, and the irregularity at the contacts.
 
     Parameters as `CoupledForces` (``model``, ``static_q``, ``step_s``, ``contact_input``, ``friction``,
-    ``memory``, ``scheme``, ``input_step_s``).
+    ``memory``, ``scheme``, ``input_step_s``, ``input_lead``).
     """
 
-    def __init__(self, model, static_q, step_s, contact_input, friction, memory, scheme, input_step_s=None):
+    def __init__(self, model, static_q, step_s, contact_input, friction, memory, scheme, input_step_s=None,
+                 input_lead=0):
         groups = model.groups
         blocks = model.blocks
         self.step_s = float(checks.positive("step_s", step_s))
@@ -102,6 +103,15 @@ class VehicleSide:
         self.contact_input = np.asarray(contact_input, dtype=float)
         if self.contact_input.ndim != 2 or self.contact_input.shape[1] != 8:
             raise InputError(f"contact_input: expected shape (n_samples, 8), got {self.contact_input.shape}")
+        self.input_lead = int(input_lead)
+        law = groups["contacts"].element
+        cells = getattr(law, "cell_positions_m", None)
+        # Winkler: the cells' offsets in rows of the table (the travel V t per row)
+        self.cell_rows = None if cells is None else cells / (model.scenario.speed_m_s * self.input_step_s)
+        if cells is not None and (self.input_lead < np.max(self.cell_rows) + 1 or
+                                  self.contact_input.shape[0] - self.input_lead < np.max(self.cell_rows) + 2):
+            raise InputError("contact_input: the Winkler cells need the input input_lead rows beyond either end of "
+                             "the run (`contact_input_table`)")
         q0 = np.asarray(static_q, dtype=float)
         self.side = slice(0, blocks["wheelset_3"].stop)
         self.vehicle = blocks["vehicle"]
@@ -119,8 +129,8 @@ class VehicleSide:
         self.n_secondary, self.n_primary = self.secondary.n_elements, primary.n_elements
 
     def irregularity(self, t):
-        """(8,) contact input at time t, m (linear between the tabulated samples)."""
-        position = t / self.input_step_s
+        """(8,) contact input at the contact points at time t, m (linear between the tabulated samples)."""
+        position = t / self.input_step_s + self.input_lead
         k = int(np.floor(position + 1e-9))
         if k >= self.contact_input.shape[0] - 1:
             return self.contact_input[-1]
@@ -128,6 +138,21 @@ class VehicleSide:
         if fraction < 1e-9:
             return self.contact_input[k]
         return (1 - fraction) * self.contact_input[k] + fraction * self.contact_input[k + 1]
+
+    def point_input(self, t):
+        """(8,) input added to the contact points' approach at t, m: `irregularity`, or zero for the Winkler
+        beds (their profile enters per cell, `cell_profile`)."""
+        return np.zeros(8) if self.cell_rows is not None else self.irregularity(t)
+
+    def cell_profile(self, t):
+        """(8, n_cells) combined profile under the Winkler cells at t (the table read at V t + x_i, linear
+        between its rows), m; None for a point law."""
+        if self.cell_rows is None:
+            return None
+        position = t / self.input_step_s + self.input_lead + self.cell_rows
+        k = np.floor(position).astype(int)
+        fraction = (position - k)[:, None]
+        return np.ascontiguousarray(((1 - fraction) * self.contact_input[k] + fraction * self.contact_input[k + 1]).T)
 
     def evaluate(self, q_side, v_side, fraction):
         """Deflections (m) and forces (N) at a trial state of the side coordinates: ``secondary``,
@@ -180,6 +205,7 @@ class CoupledForces:
     scheme : time discretisation of the FD laws, "gl" (Grünwald-Letnikov, first order) or "bdf2" (second
         order; `cvts_mbs.elements.grunwald`)
     input_step_s : spacing of ``contact_input``, s (default h; h / 2 for the half-step stages of RK4)
+    input_lead : rows of ``contact_input`` before t = 0 (`contact_input_table`)
 
     Trial states may lie inside the step (t_{n-1} < t < t_n, explicit Runge-Kutta stages): the FD laws
     are then evaluated at that time (`ZenerStepper.force`'s fraction), the irregularity interpolated.
@@ -192,11 +218,11 @@ class CoupledForces:
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
-                 scheme="gl", input_step_s=None):
+                 scheme="gl", input_step_s=None, input_lead=0):
         groups = model.groups
         blocks = model.blocks
         self.vehicle_side = VehicleSide(model, static_q, step_s, contact_input, friction, memory, scheme,
-                                        input_step_s)
+                                        input_step_s, input_lead)
         self.step_s = self.vehicle_side.step_s
         self.committed_steps = 0
         q0 = np.asarray(static_q, dtype=float)
@@ -276,9 +302,9 @@ class CoupledForces:
         side = self.vehicle_side.side
         d, f = self.vehicle_side.evaluate(q[side], v[side], fraction)
         d.update(self._rail_products(q))
-        d["contacts"] = d["wheels"] + d["top"] + self.irregularity(t)
+        d["contacts"] = d["wheels"] + d["top"] + self.vehicle_side.point_input(t)
         rail_rate = -(self.damper_shapes @ v[self.rails].reshape(2, self.n_r).T).T.ravel()
-        f.update({"contacts": self.hertz.force(d["contacts"]),
+        f.update({"contacts": contact_forces(self.hertz, d["contacts"], self.vehicle_side.cell_profile(t)),
                   "dampers": self.damping * rail_rate,
                   "pad_modal": self.pad_zener.force(d["pad_modal"], fraction),
                   "pad_friction": (self.pad_friction.force(d["pad_mean"]) if self.pad_friction is not None
@@ -318,18 +344,38 @@ class CoupledForces:
         else:
             pads = self.pad_output.force(mean) + f["pad_friction"]
         return {"secondary": f["secondary"], "primary": f["primary"], "wheel_rail": f["contacts"],
-                "pads": pads, "contact_lost": d["contacts"] <= 0}
+                "pads": pads, "contact_lost": contact_lost(self.hertz, d["contacts"], f["contacts"])}
 
 
 def contact_law(model, static_q, contact):
-    """The contact law of a run: the model's Hertz contacts ("nonlinear") or their linearisation about
-    the static loads ("linear", as the frequency solver)."""
+    """The contact law of a run: the model's contacts ("nonlinear": Hertz or the Winkler beds,
+    `cvts_mbs.model.contact_element`) or the Hertz law linearised about the static loads ("linear", as the
+    frequency solver; a point law only: the Winkler beds' input is per cell)."""
     from ..elements.contact import LinearisedContact
 
     checks.choice("contact", contact, CONTACT_LAWS)
     contacts = model.groups["contacts"]
-    hertz = contacts.element
-    return hertz if contact == "nonlinear" else LinearisedContact(hertz, hertz.force(contacts.rows @ static_q))
+    law = contacts.element
+    if contact == "nonlinear":
+        return law
+    if model.scenario.contact_model == "winkler":
+        raise InputError("contact: 'linear' needs a point contact (contact.model = 'hertz' or 'hertz_trajectory'), "
+                         "got contact.model = 'winkler'")
+    return LinearisedContact(law, law.force(contacts.rows @ static_q))
+
+
+def contact_forces(law, approach, cell_profile):
+    """Forces (N) of the contact law at the contact points' approaches (m), with the Winkler cells' profile
+    (m, (8, n_cells); None for a point law)."""
+    return law.force(approach) if cell_profile is None else law.force(approach, cell_profile)
+
+
+def contact_lost(law, approach, force):
+    """(8,) bool: the contact is lost (no force; for the linearised law, which has no loss of contact, where
+    the approach is <= 0)."""
+    from ..elements.contact import LinearisedContact
+
+    return approach <= 0 if isinstance(law, LinearisedContact) else force <= 0
 
 
 def pad_friction_stepper(model, friction, x0):
@@ -381,6 +427,44 @@ def contact_inputs(model, times_s, profile=None, defects=(), start_m=None, fade_
             for k in contacts:
                 out[k] += rolled
     return out.T
+
+
+def contact_input_table(model, step_s, n_steps, integrator, profile=None, defects=(), fade_in_s=FADE_IN_S):
+    """The contact input of a run by the scenario's contact model (``contact.model``), m: a table (n_rows, 8)
+    at t = (k - lead) h_in (h_in = h / `INPUT_SAMPLES_PER_STEP`, the samples of `input_times`), and ``lead``.
+
+    * ``hertz``: the combined profile at the contacts (`contact_inputs`); lead 0.
+    * ``hertz_trajectory``: the wheel-centre trajectory of each contact's combined profile on its travel V t
+      (`wheel_centre_trajectory`, computed over R more at either end so that it is exact over the run), or
+      for a fresh flat alone on a smooth rail its closed form (`fresh_flat_trajectory`); lead 0.
+    * ``winkler``: the combined profile as for ``hertz`` over ``lead`` rows more at either end, where the
+      cells at +-L read it (`VehicleSide.cell_profile`).
+
+    The arguments as `contact_inputs` (``profile`` the irregularity as the contacts see it: filtered by
+    `cvts_mbs.simulation.random_profile` with ``contact.contact_filter``; defects are geometry the contact
+    model resolves and are never filtered).
+    """
+    from ..excitation.defects import FreshWheelFlat
+    from ..excitation.trajectory import fresh_flat_trajectory, wheel_centre_trajectory
+
+    scenario = model.scenario
+    input_step = step_s / INPUT_SAMPLES_PER_STEP[integrator]
+    travel_step = scenario.speed_m_s * input_step
+    reach = {"hertz": 0.0, "hertz_trajectory": scenario.wheel_radius_m,
+             "winkler": scenario.spec.contact.winkler_zone_half_length_m}[scenario.contact_model]
+    pad = int(np.ceil(reach / travel_step)) + 1 if reach else 0
+    times = (np.arange(INPUT_SAMPLES_PER_STEP[integrator] * n_steps + 1 + 2 * pad) - pad) * input_step
+    table = contact_inputs(model, times, profile, defects, fade_in_s=fade_in_s)
+    if scenario.contact_model != "hertz_trajectory":
+        return table, pad
+    travel = scenario.speed_m_s * times
+    for k in range(8):
+        acting = [defect for defect, contacts in defects if k in contacts]
+        if profile is None and len(acting) == 1 and isinstance(acting[0], FreshWheelFlat):
+            table[:, k] = fresh_flat_trajectory(travel, acting[0])
+        elif profile is not None or acting:
+            table[:, k] = wheel_centre_trajectory(travel, table[:, k], scenario.wheel_radius_m)
+    return table[pad:table.shape[0] - pad], 0
 
 
 class _Recorder:
@@ -583,8 +667,7 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
         raise InputError(f"duration_s: must be at least one step ({step:g} s), got {duration:g}")
     started = time.perf_counter()
     state = static_equilibrium(model)
-    times = input_times(step, n_steps, integrator)
-    inputs = contact_inputs(model, times, profile, defects, fade_in_s=fade_in_s)
+    inputs, lead = contact_input_table(model, step, n_steps, integrator, profile, defects, fade_in_s)
     rigid = _rigid_specs(model, state.q)
     flexible = _modal_specs(model, state.q)
     tolerances = dict(spectral_radius=spectral_radius, relative_tolerance=newton_tolerances[0],
@@ -593,7 +676,7 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
         from .cosim import CosimForces
 
         forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius,
-                             integrator)
+                             integrator, input_lead=lead)
         recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks())
         recorder.initial(state.q, forces.initial_forces())
 
@@ -603,7 +686,7 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
         bodies, jacobian = flexible[:4], {"jacobian": forces.jacobian()}
     else:
         forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
-                               input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator])
+                               input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator], input_lead=lead)
         recorder = _Recorder(model, forces, n_steps, every, progress)
         recorder.initial(state.q)
         post_step, bodies, jacobian = recorder, flexible, {"jacobian_diagonal": forces.jacobian_diagonal(model)}
@@ -617,7 +700,8 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
             "wheelset_model": model.scenario.wheelset_model, "support": model.scenario.support,
             "speed_m_s": model.scenario.speed_m_s, "step_s": step, "duration_s": duration, "steps": recorder.step,
             "record_every": every, "fade_in_s": fade_in_s, "friction": bool(friction), "memory": memory,
-            "contact": contact, "newton_tolerances": list(newton_tolerances), "scheme": scheme,
+            "contact": contact, "contact_model": model.scenario.contact_model,
+            "contact_filter": model.scenario.contact_filter, "newton_tolerances": list(newton_tolerances), "scheme": scheme,
             "integrator": integrator, "engine": engine,
             "spectral_radius": spectral_radius,
             "static_wheel_load_N": state.wheel_loads_N.tolist(), "wall_time_s": wall,
