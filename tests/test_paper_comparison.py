@@ -8,7 +8,6 @@ The beam rail on surface pads is left out: its basis converges slowly (modes to 
 first wheel-rail force peak ~6 % off the 10 kHz basis) and is slow to solve with 5 kHz modes.
 """
 
-import dataclasses
 import importlib.util
 import json
 from pathlib import Path
@@ -30,16 +29,14 @@ TINY_VARIANTS = {"solid_surface": SOLID, "solid_point": {**SOLID, "support": "po
 ROW_KEYS = {"quantity", "paper", "cvts-mbs", "note"}
 
 
-def tiny(scenario):
-    track = dataclasses.replace(scenario.track, rail_modes_f_max_hz=3000.0, rail_section_size_m=0.016,
-                                beam_rail_modes_f_max_hz=5000.0)
-    return dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=3000.0)
+TINY = {"track.rail_modes_f_max_hz": 3000.0, "track.rail_section_size_m": 0.016, "track.beam_rail_modes_f_max_hz": 5000.0,
+        "wheelset_modes_f_max_hz": 3000.0}
 
 
 @pytest.fixture(scope="module")
 def variants(tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
-    return paper.solve_variants(FREQ_HZ, TINY_VARIANTS, cache_dir=cache, adjust=tiny)
+    return paper.solve_variants(FREQ_HZ, TINY_VARIANTS, cache_dir=cache, overrides=TINY)
 
 
 def check_table(comparison):

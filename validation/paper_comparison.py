@@ -42,13 +42,13 @@ from scipy.signal import find_peaks  # noqa: E402
 from cvts_mbs import plotting  # noqa: E402
 from cvts_mbs.crosscheck import run_label  # noqa: E402
 from cvts_mbs.errors import InputError  # noqa: E402
-from cvts_mbs.excitation import german_high_speed_spectrum  # noqa: E402
 from cvts_mbs.io import atomic_path, write_json  # noqa: E402
 from cvts_mbs.main_job import OUTPUTS  # noqa: E402
 from cvts_mbs.modal.profiles import SECTION_POINTS  # noqa: E402
 from cvts_mbs.modal.rails import load_rail  # noqa: E402
-from cvts_mbs.model import build_model, load_scenario, static_equilibrium  # noqa: E402
-from cvts_mbs.solvers.frequency import FrequencyResult, solve_frequency  # noqa: E402
+from cvts_mbs.model import load_scenario  # noqa: E402
+from cvts_mbs.results import FrequencyResult  # noqa: E402
+from cvts_mbs.simulation import Simulation  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SCENARIO = "refined_300kmh"
@@ -109,29 +109,25 @@ class Variant:
         return self.result.freq_hz
 
 
-def solve_variant(name, options, freq_hz, cache_dir=None, adjust=None, scenario=SCENARIO):
-    """Build and solve one variant (`Variant`); ``adjust`` (Scenario -> Scenario) makes smaller models."""
+def solve_variant(name, options, freq_hz, cache_dir=None, overrides=None, scenario=SCENARIO):
+    """Build and solve one variant (`Variant`); ``overrides`` (dotted scenario keys, `cvts_mbs.spec.load_spec`)
+    on top of its options, e.g. smaller models."""
     started = time.perf_counter()
-    loaded = load_scenario(scenario, **options)
-    if adjust is not None:
-        loaded = adjust(loaded)
-    model = build_model(loaded, cache_dir=cache_dir)
-    static_equilibrium(model)
+    sim = Simulation(scenario, cache_dir=cache_dir, progress=False, **options, **(overrides or {}))
+    loaded, model = sim.scenario, sim.model
     build_s = time.perf_counter() - started
-    spectrum = german_high_speed_spectrum("vertical", loaded.irregularity_level,
-                                          wavelength_band_m=loaded.wavelength_band_m)
-    result = solve_frequency(model, freq_hz, spectrum, friction=True)
+    result = sim.frequency(freq_hz=freq_hz)
     spacing = np.diff(np.sort(model.wheel_lags_m))
     return Variant(name, dict(options), result, model.wheelset.frequencies_hz, model.wheelset.shapes_at("wheels"),
                    loaded.speed_m_s / np.min(spacing[spacing > 1e-9]),
                    loaded.speed_m_s / loaded.wavelength_band_m[0], int(model.rail.n_modes), build_s)
 
 
-def solve_variants(freq_hz, variants=VARIANTS, cache_dir=None, adjust=None, echo=None):
+def solve_variants(freq_hz, variants=VARIANTS, cache_dir=None, overrides=None, echo=None):
     """{name: `Variant`} for each {name: options} of ``variants``; ``echo`` takes a progress line."""
     solved = {}
     for name, options in variants.items():
-        solved[name] = variant = solve_variant(name, options, freq_hz, cache_dir, adjust)
+        solved[name] = variant = solve_variant(name, options, freq_hz, cache_dir, overrides)
         if echo is not None:
             echo(f"{name:15s} built in {variant.build_s:5.1f} s, solved in {variant.result.wall_time_s:5.1f} s")
     return solved
