@@ -4,10 +4,15 @@ Hertz law in the same run, and the one-off input preparation of a 10 s run at 30
 irregularity alone and with a 50 mm fresh flat, the flat's closed form, and the contact filter.
 
 Per evaluation: "hertz_trajectory" is the point Hertz law on a precomputed input, so it costs what
-Hertz costs; the contact filter changes the input only. The laws are the numpy forms (the solvers'
-compiled kernels would carry a Winkler law as a loop). Times are the best of ``--repeats`` runs.
+Hertz costs; the contact filter changes the input only. The laws are the numpy forms. Times are the best
+of ``--repeats`` runs.
 
-    python benchmarks/contact_models.py [--json PATH] [--cells 32 64 128] [--repeats 5]
+In the time domain (`time_domain_costs`): wall seconds per simulated second of each contact model and of point
+Hertz with the contact filter, in one process on the same model (wheel_flat_100kmh with its 50 mm flat and the
+random irregularity, beam rail on point pads, the default engine: co-simulation, RK4 + BDF2, h = 1e-5 s),
+each run ``--run-s`` long after one warm-up run per model (numba compilation), relative to point Hertz.
+
+    python benchmarks/contact_models.py [--json PATH] [--cells 32 64 128] [--repeats 5] [--run-s 0.01]
 """
 
 import argparse
@@ -92,14 +97,39 @@ def input_costs(repeats):
     return report
 
 
+def time_domain_costs(run_s, repeats):
+    """Wall s per simulated s of each contact model (best of ``repeats`` runs taken in turn; setup and input
+    preparation included in ``wall_s``, not in the per-step rate) and the ratio to point Hertz."""
+    import cvts_mbs
+
+    variants = {"hertz": {}, "hertz_trajectory": {"contact.model": "hertz_trajectory"},
+                "winkler": {"contact.model": "winkler"}, "hertz_contact_filter": {"contact.contact_filter": True}}
+    sims = {name: cvts_mbs.Simulation("wheel_flat_100kmh", progress=False, rail_model="beam", support="point",
+                                      **overrides) for name, overrides in variants.items()}
+    for sim in sims.values():
+        sim.simulate(duration_s=0.001, irregularity=True, progress=False)          # warm-up: compile, build
+    rates, walls = {name: [] for name in sims}, {name: [] for name in sims}
+    for _ in range(repeats):          # in turn, so that a change of the machine's load falls on every model
+        for name, sim in sims.items():
+            run = sim.simulate(duration_s=run_s, irregularity=True, progress=False)
+            rates[name].append(run.metadata["wall_s_per_step"] / run.metadata["step_s"])
+            walls[name].append(run.metadata["wall_time_s"])
+    report = {name: {"wall_s_per_simulated_s": min(rates[name]), "wall_s": min(walls[name])} for name in sims}
+    for entry in report.values():
+        entry["ratio_to_hertz"] = entry["wall_s_per_simulated_s"] / report["hertz"]["wall_s_per_simulated_s"]
+    return report
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", metavar="PATH", help="also write the results to PATH")
     parser.add_argument("--cells", nargs="+", type=int, default=[32, 64, 128], help="Winkler cells per contact")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--run-s", type=float, default=0.01, help="simulated time of each time-domain run, s")
     args = parser.parse_args()
     report = {"contacts": N_CONTACTS, "laws": law_costs(args.cells, args.repeats),
-              "inputs_10s_300kmh": input_costs(max(1, args.repeats // 2))}
+              "inputs_10s_300kmh": input_costs(max(1, args.repeats // 2)),
+              "time_domain": time_domain_costs(args.run_s, max(1, args.repeats // 2))}
     text = json.dumps(report, indent=2)
     print(text)
     if args.json:
