@@ -201,7 +201,8 @@ class ForceGroup:
     Kelvin-Voigt ``stiffness`` (N/m) and ``damping`` (N s/m) arrays. ``static_force`` (N) is the
     compression force of each element in the static equilibrium (`static_equilibrium`). For the
     pads, ``owners`` (n_elements,) is the pad index (0 .. n_pads-1, rail 1 continuing at n_pads) of
-    each node element and ``shares`` its share of that pad's law.
+    each node element, ``shares`` its share of that pad's law and ``whole`` the law of one whole pad
+    (`RubberElement`; ``element`` is it scaled by the shares).
     """
 
     name: str
@@ -212,6 +213,7 @@ class ForceGroup:
     static_force: np.ndarray = None
     owners: np.ndarray = None
     shares: np.ndarray = None
+    whole: object = None
 
     @property
     def n_elements(self):
@@ -472,7 +474,8 @@ def build_model(scenario, cache_dir=None):
                                 np.full(n_sec, vehicle.secondary_damping_N_s_m)),
         "primary": ForceGroup("primary", primary, _scaled_element(vehicle.primary, np.ones(8))),
         "pads": ForceGroup("pads", pad_rows, _scaled_element(track.pad, np.tile(shares, 2)),
-                           owners=np.concatenate([pad_owner, pad_owner + track.n_pads]), shares=np.tile(shares, 2)),
+                           owners=np.concatenate([pad_owner, pad_owner + track.n_pads]), shares=np.tile(shares, 2),
+                           whole=track.pad),
         "contacts": ForceGroup("contacts", contacts, contact_element(scenario, np.repeat(_contact_compliance(rail, contact_x), 2))),
         "end_dampers": ForceGroup("end_dampers", damper_rows, None, np.zeros(2 * damper_x.size),
                                   np.tile(damper_c, 2)),

@@ -487,7 +487,7 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
     k_sec = groups["secondary"].stiffness + s1[:, None] * groups["secondary"].damping       # (n_f, 4)
     k_hertz = groups["contacts"].element.linear_stiffness(groups["contacts"].static_force)  # (8,)
     s_r = spectrum.psd_temporal_hz(freq, model.scenario.speed_m_s)
-    primary, pad_law = groups["primary"].element, model.scenario.track.pad                  # pad: one whole pad
+    primary, pad_law = groups["primary"].element, groups["pads"].whole                       # pad: one whole pad
 
     def stiffness(law, amplitude):
         if friction and law.friction:

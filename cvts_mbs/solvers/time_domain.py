@@ -380,7 +380,7 @@ def contact_lost(law, approach, force):
 
 def pad_friction_stepper(model, friction, x0):
     """Berg friction of the pads on their mean deflections (2 n_pads, static ``x0``), or None."""
-    law = model.scenario.track.pad.friction
+    law = model.groups["pads"].whole.friction
     return law.stepper(x0=x0, n_elements=len(x0)) if friction and law is not None else None
 
 

@@ -70,7 +70,7 @@ def pad_zener_stepper(model, step_s, memory, scheme, x0):
     per coordinate of the pad coupling (rail modes, or the significant directions of G; the law is linear
     and every pad node carries it with its share, so its generalized force is Z(-G q)), or one per pad on
     the pad mean deflections (the recorded pad forces)."""
-    return model.scenario.track.pad.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0))
+    return model.groups["pads"].whole.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0))
 
 
 class _Blocks:
