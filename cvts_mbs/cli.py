@@ -19,7 +19,8 @@ from . import __version__  # noqa: E402
 from .errors import InputError, SolverError
 
 #: Modules that each register one sub-command.
-COMMAND_MODULES = ("cvts_mbs.sdof", "cvts_mbs.modal.cli", "cvts_mbs.solvers.cli", "cvts_mbs.main_job")
+COMMAND_MODULES = ("cvts_mbs.sdof", "cvts_mbs.modal.cli", "cvts_mbs.solvers.cli", "cvts_mbs.main_job",
+                   "cvts_mbs.sweep")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -644,7 +644,6 @@ def _override(node, parts, value, dotted):
     if isinstance(node, BaseModel):
         fields = type(node).model_fields
         table = {name: getattr(node, name) for name in fields if not fields[name].exclude}
-        table = {name: item for name, item in table.items() if item is not None or name in node.model_fields_set}
     elif isinstance(node, dict):
         table = dict(node)
     else:
