@@ -27,6 +27,7 @@ from .excitation import sample_profile
 from .model import static_equilibrium
 from .solvers.frequency import solve_frequency
 from .solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, FADE_IN_S, simulate
+from .solvers.track import IMPLICIT_INTEGRATORS
 
 #: Frequency-solver output -> (`TimeResult` attribute, name): wheel-rail force (N, 8 wheels), bogie
 #: (2 centres), wheelset (8 wheels) and rail (8 contacts) accelerations (m/s^2).
@@ -132,12 +133,13 @@ def frf_errors(time_frf, frequency_frf, lines_hz, f_limit_hz):
     return errors
 
 
-def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=None):
+def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=None, integrator=None):
     """The frequency solver's linear FRFs (friction off, Hertz linearised) of `CHANNELS` at the lines.
 
     Without ``step_s`` as the paper writes it (i omega, (i omega)^alpha); with it, (i omega)^alpha replaced
-    by the discrete symbol of the FD ``scheme`` with that step, and with ``spectral_radius`` also i omega and
-    -omega^2 by generalized-alpha's steady-state symbols (`solve_frequency`).
+    by the discrete symbol of the FD ``scheme`` with that step, and with ``integrator`` (an implicit one;
+    generalized-alpha with ``spectral_radius``) also i omega and -omega^2 by its steady-state symbols
+    (`solve_frequency`).
 
     Returns
     -------
@@ -146,7 +148,7 @@ def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=No
     spectrum = model.scenario.irregularity_spectrum()
     static_equilibrium(model)
     frf = solve_frequency(model, lines_hz, spectrum, friction=False, dt=step_s, spectral_radius=spectral_radius,
-                          scheme=scheme).frf
+                          scheme=scheme, integrator=integrator).frf
     return {name: frf[name] for name in CHANNELS}
 
 
@@ -196,8 +198,8 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
         raise SolverError(f"time-domain run stopped: {result.status}")
     measured = time_domain_frfs(result, period_s, step_s, lines)
     continuous = frequency_frfs(model, lines)
-    radius = SPECTRAL_RADIUS if integrator == "generalized-alpha" else None
-    discrete = frequency_frfs(model, lines, step_s, scheme, radius)
+    implicit = integrator if integrator in IMPLICIT_INTEGRATORS else None
+    discrete = frequency_frfs(model, lines, step_s, scheme, SPECTRAL_RADIUS if implicit else None, implicit)
     return {"lines_hz": lines, "time_domain": measured, "continuous": continuous, "discrete": discrete,
             "wall_time_s": wall, "integrator": integrator, "scheme": scheme, "engine": result.metadata["engine"],
             "step_s": step_s, "errors_continuous": frf_errors(measured, continuous, lines, 2000.0),

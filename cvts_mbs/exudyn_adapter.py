@@ -330,6 +330,8 @@ class ModalBodySpec:
 #: Newton) and its classical Runge-Kutta RK44 (explicit, fourth order, five force evaluations per step with
 #: the end-of-step accelerations).
 INTEGRATORS = {"generalized-alpha": exu.DynamicSolverType.GeneralizedAlpha, "rk4": exu.DynamicSolverType.RK44}
+#: Integrator names that run Exudyn's implicit solver as Newmark's method (``newmark``: (beta, gamma)).
+NEWMARK = {"newmark": exu.DynamicSolverType.GeneralizedAlpha}
 
 
 class _Stop(Exception):
@@ -338,7 +340,7 @@ class _Stop(Exception):
 
 def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n_steps, spectral_radius=0.9,
                       relative_tolerance=1e-4, absolute_tolerance=1e-3, jacobian_diagonal=None,
-                      integrator="generalized-alpha", jacobian=None):
+                      integrator="generalized-alpha", jacobian=None, newmark=None):
     """Integrate the coupled system over ``n_steps`` steps of ``step_s`` from rest at the initial state.
 
     Coordinates seen by the callbacks (one vector, "model order"): (z, pitch, roll) of each rigid body,
@@ -363,8 +365,9 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
         initial residual, and absolute in the units of the generalized forces, N): a system at rest has
         only round-off residuals (~1e-11 of the static forces), which the absolute floor accepts (the
         solvers' defaults and what they change: `cvts_mbs.solvers.time_domain.NEWTON_TOLERANCES`)
-    integrator : one of `INTEGRATORS`; with "rk4" ``force`` is also called at the stage times inside the
-        step (t_{n-1} + h/2), and the Newton settings and ``jacobian_diagonal`` are not used
+    integrator : one of `INTEGRATORS` or "newmark"; with "rk4" ``force`` is also called at the stage times inside
+        the step (t_{n-1} + h/2), and the Newton settings and ``jacobian_diagonal`` are not used
+    newmark : with "newmark", its (beta, gamma): the implicit solver as Newmark's method (no alpha terms)
 
     Generalized-alpha with modified Newton and the sparse (Eigen) solver; the Jacobian of ``force`` is
     taken as its diagonal (or zero): M / (beta h^2) dominates the force elements' stiffness at the time
@@ -373,7 +376,9 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
 
     Returns the number of accepted steps; raises `SolverError` with the reason if the run stopped early.
     """
-    solver_type = INTEGRATORS[checks.choice("integrator", integrator, INTEGRATORS)]
+    solver_type = (INTEGRATORS | NEWMARK)[checks.choice("integrator", integrator, tuple(INTEGRATORS | NEWMARK))]
+    if (integrator in NEWMARK) != (newmark is not None):
+        raise InputError("newmark: (beta, gamma) are needed with the newmark integrator and only with it")
     newton = solver_type == exu.DynamicSolverType.GeneralizedAlpha
     exu.config.printToConsole = False
     container = exu.SystemContainer()
@@ -490,6 +495,9 @@ def integrate_coupled(rigid_bodies, flexible_bodies, force, post_step, step_s, n
     settings.timeIntegration.newton.relativeTolerance = relative_tolerance
     settings.timeIntegration.newton.absoluteTolerance = absolute_tolerance
     settings.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
+    if newmark is not None:
+        settings.timeIntegration.generalizedAlpha.useNewmark = True
+        settings.timeIntegration.generalizedAlpha.newmarkBeta, settings.timeIntegration.generalizedAlpha.newmarkGamma = newmark
     settings.timeIntegration.generalizedAlpha.computeInitialAccelerations = True
     settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
     settings.timeIntegration.explicit.computeEndOfStepAccelerations = True   # RK4: the post-step's accelerations

@@ -41,7 +41,7 @@ SUPPORTS = ("surface", "point")
 #: Time-domain engines (`cvts_mbs.solvers.time_domain.simulate`): the co-simulation first (the default).
 ENGINES = ("cosim", "exudyn-monolithic")
 #: Time integrators of the time domain (the default: `cvts_mbs.solvers.time_domain.DEFAULT_INTEGRATOR`).
-INTEGRATORS = ("generalized-alpha", "rk4")
+INTEGRATORS = ("generalized-alpha", "newmark", "rk4")
 #: Hertz coefficient fits (`cvts_mbs.elements.contact.hertz_coefficient`).
 TREADS = ("conical", "worn")
 #: Wheel-rail contact models (issue #19): point Hertz on the combined profile, point Hertz on the wheel-centre

@@ -17,7 +17,7 @@ from cvts_mbs.model import build_model, load_scenario, static_equilibrium
 from cvts_mbs.solvers import kernels
 from cvts_mbs.simulation import random_profile
 from cvts_mbs.solvers.time_domain import simulate
-from cvts_mbs.solvers.track import TrackSubstructure, generalized_alpha_constants, pad_coupling
+from cvts_mbs.solvers.track import TrackSubstructure, implicit_constants, pad_coupling
 
 STEP = 4e-5            # s: resolves the small models' 2.5 kHz modes with 10 steps per period
 TIGHT = (1e-10, 1e-8)  # Newton tolerances: both engines' iterations converge far below the compared 0.1 N
@@ -104,7 +104,7 @@ def test_block_and_row_products_equal_dense_products():
 def dense_track_step(model, track, q, v, a, aux, loads, rho):
     """One generalized-alpha step of both rails from their dense matrices (M = I, C = 2 zeta Omega + D^T c D,
     K = Omega^2 + k_Z G), in the model's mode order, under the loads g at R and the track's FD history."""
-    alpha_m, alpha_f, gamma, beta = generalized_alpha_constants(rho)
+    alpha_m, alpha_f, gamma, beta = implicit_constants("generalized-alpha", rho)
     h, r = track.constants[0], (1 - alpha_f) / (1 - alpha_m)
     rail = model.blocks["rail_0"]
     coupling, _ = pad_coupling(model)
@@ -175,13 +175,14 @@ def model_pads(model):
 # ----------------------------------------------------------------------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fixture", ["beam_point", "solid_surface"])
-@pytest.mark.parametrize("integrator, scheme", [("rk4", "bdf2"), ("generalized-alpha", "gl")])
+@pytest.mark.parametrize("fixture, integrator, scheme", [
+    (fixture, integrator, scheme) for fixture in ("beam_point", "solid_surface")
+    for integrator, scheme in (("rk4", "bdf2"), ("generalized-alpha", "gl"))] + [("beam_point", "newmark", "bdf4")])
 def test_cosim_equals_the_monolithic_engine_under_the_german_spectrum(fixture, integrator, scheme, request):
     """0.02 s under the German spectrum (faded in over 0.01 s), Berg friction on, nonlinear Hertz: wheel-rail
-    forces within 0.1 N, rail and wheel displacements within 1e-9 m, for the default RK4 + BDF2 and for
-    generalized-alpha + GL (the track part is solved exactly per step instead of iteratively; both Newton
-    iterations converge far below that)."""
+    forces within 0.1 N, rail and wheel displacements within 1e-9 m, for the default RK4 + BDF2, for
+    generalized-alpha + GL and for Newmark (Fox-Goodwin) + BDF4 (the track part is solved exactly per step
+    instead of iteratively; both Newton iterations converge far below that)."""
     model = request.getfixturevalue(fixture)
     profile = random_profile(model, 0.02, seed=1)
     runs = [simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT,

@@ -13,6 +13,7 @@ from cvts_mbs.exudyn_adapter import ModalBodySpec, RigidBodySpec, fem_interface_
 from cvts_mbs.model import analytic_wheel_load_N, build_model, load_scenario, static_equilibrium
 from cvts_mbs.solvers.frequency import solve_frequency
 from cvts_mbs.solvers.time_domain import CoupledForces, contact_inputs, simulate
+from cvts_mbs.solvers.track import FOX_GOODWIN
 
 STEP = 4e-5   # s: resolves the small model's 2.5 kHz modes with 10 steps per period
 #: (integrator, engine) pairs: the default first, then the others; the monolithic engine is the reference.
@@ -47,22 +48,29 @@ def test_smooth_track_stays_at_rest(small_model, integrator, engine):
         assert np.max(np.abs(history - history[0])) < 1e-9, name
 
 
-def run_oscillator(step, spectral_radius=0.9, integrator="generalized-alpha"):
-    """One modal oscillator (50 Hz, undamped) driven by sin(2 pi 10 t) from rest, with a rigid body at
-    its static state beside it; returns (t, q_modal, z_rigid)."""
+def run_oscillator(step, spectral_radius=0.9, integrator="generalized-alpha", smooth=False):
+    """One modal oscillator (50 Hz, undamped) driven by sin(2 pi 10 t) from rest (``smooth``: by
+    1 - cos(2 pi 10 t), whose first derivative vanishes at the start), with a rigid body at its static state
+    beside it; returns (t, error of q_modal, z_rigid, exact q_modal)."""
     omega, drive = 2 * np.pi * 50.0, 2 * np.pi * 10.0
     mass, stiffness = 1000.0, 1e6
     record = []
 
     def force(q, v, t):
-        return np.array([-stiffness * q[0] - 9.81 * mass, 0.0, 0.0, np.sin(drive * t)])
+        load = 1.0 - np.cos(drive * t) if smooth else np.sin(drive * t)
+        return np.array([-stiffness * q[0] - 9.81 * mass, 0.0, 0.0, load])
 
     integrate_coupled([RigidBodySpec(mass, (10.0, 20.0, 30.0), (-9.81 * mass / stiffness, 0.0, 0.0))],
                       [ModalBodySpec(np.array([omega]), np.zeros(1), np.zeros(1))], force,
                       lambda q, v, a, t: record.append((t, q[3], q[0])) or True, step, int(round(0.5 / step)),
-                      spectral_radius=spectral_radius, integrator=integrator)
+                      spectral_radius=spectral_radius, integrator=integrator,
+                      newmark=FOX_GOODWIN if integrator == "newmark" else None)
     t, modal, rigid = np.array(record).T
-    exact = (np.sin(drive * t) - drive / omega * np.sin(omega * t)) / (omega**2 - drive**2)
+    if smooth:
+        exact = (1 / omega**2 - np.cos(drive * t) / (omega**2 - drive**2)
+                 + (1 / (omega**2 - drive**2) - 1 / omega**2) * np.cos(omega * t))
+    else:
+        exact = (np.sin(drive * t) - drive / omega * np.sin(omega * t)) / (omega**2 - drive**2)
     return t, modal - exact, rigid + 9.81 * mass / stiffness, exact
 
 
@@ -86,6 +94,24 @@ def test_rk4_oscillator_converges_at_fourth_order():
     _, error_fine, _, _ = run_oscillator(2.5e-4, integrator="rk4")
     scale = np.max(np.abs(exact))
     assert np.max(np.abs(error_coarse)) < 1e-3 * scale
+    assert 12.0 < np.max(np.abs(error_coarse)) / np.max(np.abs(error_fine)) < 20.0
+    assert np.max(np.abs(rigid)) < 1e-12
+
+
+def test_newmark_fox_goodwin_oscillator_converges_at_fourth_order():
+    """Newmark with beta = 1/12, gamma = 1/2 (Fox-Goodwin; on the undamped oscillator the displacements follow
+    Numerov's recurrence): its period error and its steady-state acceleration symbol are of fourth order in
+    omega h. The one-step start adds (beta - 1/6) h^3 q3(0) + (beta / 2 - 1/24) h^4 q4(0) to q_1 (q3, q4 the third
+    and fourth derivatives), both zero for a start whose load has no slope (the smooth drive; the model's runs
+    start from static equilibrium with a faded-in input): then the error over 25 periods falls ~16x per halving
+    of the step (12-20 allows for the higher-order terms) and at h = 5e-4 s (omega h = 0.16) is < 1e-3 of the
+    response, a tenth of the trapezoidal rule's (beta = 1/4). With the sine drive's slope at the start it is
+    second order (measured ratio 4.0)."""
+    _, error_coarse, rigid, exact = run_oscillator(5e-4, integrator="newmark", smooth=True)
+    _, error_fine, _, _ = run_oscillator(2.5e-4, integrator="newmark", smooth=True)
+    _, trapezoidal, _, _ = run_oscillator(5e-4, spectral_radius=1.0, smooth=True)
+    scale = np.max(np.abs(exact))
+    assert np.max(np.abs(error_coarse)) < min(1e-3 * scale, 0.1 * np.max(np.abs(trapezoidal)))
     assert 12.0 < np.max(np.abs(error_coarse)) / np.max(np.abs(error_fine)) < 20.0
     assert np.max(np.abs(rigid)) < 1e-12
 

@@ -87,8 +87,9 @@ def register_simulate(subparsers):
                         help="Newton tolerances (default: scenario, else %g %g; outputs more than ~120 dB below "
                              "their peak need tighter ones)" % NEWTON_TOLERANCES)
     parser.add_argument("--integrator", choices=INTEGRATOR_CHOICES,
-                        help="time integrator: implicit generalized-alpha (second order) or explicit RK4 (fourth "
-                             "order) (default: scenario, else %s)" % DEFAULT_INTEGRATOR)
+                        help="time integrator: implicit generalized-alpha (second order), implicit Newmark "
+                             "(Fox-Goodwin, fourth-order period error) or explicit RK4 (fourth order) (default: "
+                             "scenario, else %s)" % DEFAULT_INTEGRATOR)
     parser.add_argument("--fd-scheme", choices=FD_SCHEME_CHOICES,
                         help="discretisation of the FD laws: Grünwald-Letnikov (first order) or BDF2 (second "
                              "order) (default: scenario, else %s)" % DEFAULT_FD_SCHEME)

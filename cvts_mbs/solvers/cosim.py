@@ -10,7 +10,7 @@ the track's stage accelerations. The step's result (Exudyn's end-of-step evaluat
 combination; the post-step commits every history. The next step's first stage is the same state and
 reuses that evaluation.
 
-Generalized-alpha: per step, the track's free response y_free (its state advanced with no new contact or
+The implicit integrators (generalized-alpha, Newmark): per step, the track's free response y_free (its state advanced with no new contact or
 pad-friction load) and its constant one-step compliance H give the rail displacements at the contacts
 and pad means as ``y_free + H g`` for any loads g. Each Exudyn force callback, at a trial vehicle state,
 solves the contact forces and the pads' friction through H (`cvts_mbs.solvers.kernels.solve_contacts`):
@@ -57,7 +57,8 @@ class CosimForces:
     """Vehicle-side forces of the co-simulation and the track substructure beside them.
 
     Parameters as `CoupledForces` (``input_step_s`` follows from the integrator), plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
-    vehicle's integrator) and ``integrator`` ("rk4" or "generalized-alpha", the vehicle's). Call with the
+    vehicle's integrator) and ``integrator`` ("rk4", "generalized-alpha" or "newmark", the vehicle's; the
+    implicit ones take the one-step path). Call with the
     vehicle-side state (q, v, t) for the generalized forces on the vehicle's coordinates; `accept` once per
     accepted step.
     """
@@ -84,7 +85,8 @@ class CosimForces:
         self.contact = law
         rails = [model.blocks["rail_0"], model.blocks["rail_1"]]
         q_rails = np.vstack([q0[rails[0]], q0[rails[1]]])
-        self.track = track = TrackSubstructure(model, q0, step_s, spectral_radius, memory, scheme)
+        self.track = track = TrackSubstructure(model, q0, step_s, spectral_radius, memory, scheme,
+                                               "generalized-alpha" if self.explicit else integrator)
         self.n_pads = track.n_pads
         y0 = q_rails @ track.rows.T                                          # (2, n_R)
         pad_mean = -y0[:, 4:].ravel()

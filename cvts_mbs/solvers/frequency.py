@@ -36,6 +36,7 @@ from .. import checks
 from ..errors import InputError, SolverError
 from ..modal.basis import rail_blocks
 from ..model import rail_pad_shapes
+from .track import implicit_constants
 from ..results import FrequencyResult
 
 #: Complex entries of the modal responses of one batch of frequencies (memory cap, ~16 bytes each).
@@ -247,10 +248,10 @@ def _subtract_products(modal, solved, weights):
                 modal[i, f, k] = total
 
 
-def integrator_symbols(freq_hz, step_s, spectral_radius):
+def integrator_symbols(freq_hz, step_s, spectral_radius, integrator="generalized-alpha"):
     """(s1, s2): the factors that turn a displacement amplitude into the velocity and acceleration
-    amplitudes in the steady state of generalized-alpha (Arnold-Bruels form, as Exudyn) with step h and
-    rho_inf, z = e^{i omega h}:
+    amplitudes in the steady state of an implicit integrator (`implicit_constants`: generalized-alpha with
+    rho_inf, or Newmark) in Arnold and Bruels' form (as Exudyn) with step h, z = e^{i omega h}:
 
         s2 = a/q = (z - 1)^2 / (h^2 P (G + B (z - 1))),   s1 = v/q = G (z - 1) / (h (G + B (z - 1))),
 
@@ -258,10 +259,7 @@ def integrator_symbols(freq_hz, step_s, spectral_radius):
     they tend to i omega and -omega^2 as omega h -> 0. With them (and the GL symbol of the FD laws) the
     frequency solver reproduces a linear time-domain run's steady state exactly.
     """
-    rho = float(spectral_radius)
-    alpha_m, alpha_f = (2 * rho - 1) / (rho + 1), rho / (rho + 1)
-    gamma = 0.5 + alpha_f - alpha_m
-    beta = 0.25 * (gamma + 0.5) ** 2
+    alpha_m, alpha_f, gamma, beta = implicit_constants(integrator, spectral_radius)
     h = float(checks.positive("step_s", step_s))
     z = np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * h)
     p = ((1 - alpha_f) * z + alpha_f) / ((1 - alpha_m) * z + alpha_m)
@@ -408,7 +406,7 @@ FRICTION_GRID_POINTS = 500
 
 
 def solve_frequency(model, freq_hz, spectrum, friction=True, dt=None, wheel_inputs=None, spectral_radius=None,
-                    scheme="gl"):
+                    scheme="gl", integrator=None):
     """Steady-state FRFs per unit irregularity and pseudo-excitation PSDs.
 
     Parameters
@@ -425,6 +423,9 @@ def solve_frequency(model, freq_hz, spectrum, friction=True, dt=None, wheel_inpu
     spectral_radius : with ``dt``, velocities and accelerations take the steady-state symbols of
         generalized-alpha with this rho_inf (`integrator_symbols`): the exact steady state of the time
         integrator, to separate its discretisation error from the model's
+    integrator : with ``dt``, the implicit integrator whose symbols velocities and accelerations take
+        ("generalized-alpha", with ``spectral_radius``, or "newmark"); default generalized-alpha when
+        ``spectral_radius`` is given, else exact time derivatives
 
     The friction's equivalent-linearisation amplitudes are iterated to a fixed point on a coarse
     sub-grid of ``freq_hz`` (every k-th frequency, at most `FRICTION_GRID_POINTS`), then the full
@@ -446,13 +447,14 @@ def solve_frequency(model, freq_hz, spectrum, friction=True, dt=None, wheel_inpu
     if friction:
         step = max(1, int(np.ceil(freq.size / FRICTION_GRID_POINTS)))
         amplitudes = _solve(model, freq[::step], spectrum, True, dt, None, wheel_inputs[::step],
-                            spectral_radius, scheme).friction_amplitude_m
-    result = _solve(model, freq, spectrum, friction, dt, amplitudes, wheel_inputs, spectral_radius, scheme)
+                            spectral_radius, scheme, integrator).friction_amplitude_m
+    result = _solve(model, freq, spectrum, friction, dt, amplitudes, wheel_inputs, spectral_radius, scheme, integrator)
     result.wall_time_s = time.perf_counter() - started
     return result
 
 
-def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spectral_radius=None, scheme="gl"):
+def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spectral_radius=None, scheme="gl",
+           integrator=None):
     """Steady-state FRFs and pseudo-excitation PSDs of the coupled model.
 
     Parameters
@@ -471,9 +473,11 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
     started = time.perf_counter()
     freq = freq_hz
     omega = 2 * np.pi * freq
-    if spectral_radius is not None and dt is None:
+    integrator = integrator or (None if spectral_radius is None else "generalized-alpha")
+    if integrator is not None and dt is None:
         raise InputError("spectral_radius: needs dt (the time step of the integrator)")
-    symbols = (1j * omega, -omega**2 + 0j) if spectral_radius is None else integrator_symbols(freq, dt, spectral_radius)
+    symbols = ((1j * omega, -omega**2 + 0j) if integrator is None
+               else integrator_symbols(freq, dt, spectral_radius, integrator))
     s1, s2 = symbols
     groups = model.groups
     if groups["contacts"].static_force is None:

@@ -37,7 +37,7 @@ from .. import checks
 from ..errors import InputError, SolverError
 from ..results import TimeResult
 from ..modal.basis import COUPLING_TOLERANCE
-from .track import pad_coupling, pad_zener_stepper
+from .track import FOX_GOODWIN, pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
 DIVERGENCE_LIMIT_M = 1.0
@@ -51,7 +51,7 @@ NEWTON_TOLERANCES = (1e-4, 1e-3)
 CONTACT_LAWS = ("nonlinear", "linear")
 #: Integrators of `simulate` (`cvts_mbs.exudyn_adapter.INTEGRATORS`) and the samples of the irregularity
 #: per step that their force evaluations need: the steps; RK4 also its half-step stages.
-INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "rk4": 2}
+INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "newmark": 1, "rk4": 2}
 #: Default time step of `simulate` and ``cvts-mbs simulate``, s.
 DEFAULT_STEP_S = 1e-5
 #: Default integrator and FD scheme: the accurate configuration. Against the continuous frequency solver to
@@ -636,10 +636,13 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     fade_in_s : fade-in time of the profile, s (`contact_inputs`)
     contact : "nonlinear" Hertz or "linear" (linearised about the static loads)
     newton_tolerances : (relative, absolute N) Newton tolerances (`integrate_coupled`)
-    scheme : time discretisation of the FD laws ("bdf2" second order, the default; "gl" first order)
+    scheme : time discretisation of the FD laws (`cvts_mbs.elements.grunwald.SCHEMES`: "gl" first order,
+        "bdf2" (the default), "bdf3", "bdf4" of orders 2-4)
     integrator : "rk4" (explicit classical Runge-Kutta, fourth order, the default; its half-step stages see
-        the FD laws at off-grid times, `ZenerStepper.force`, and the irregularity sampled at h / 2) or
-        "generalized-alpha" (implicit, second order); `INPUT_SAMPLES_PER_STEP`, `DEFAULT_INTEGRATOR`
+        the FD laws at off-grid times, `ZenerStepper.force`, and the irregularity sampled at h / 2),
+        "generalized-alpha" (implicit, second order, numerical damping by ``spectral_radius``) or "newmark"
+        (implicit, Fox-Goodwin: no numerical damping, fourth-order period error, `FOX_GOODWIN`);
+        `INPUT_SAMPLES_PER_STEP`, `DEFAULT_INTEGRATOR`
     engine : "cosim" (Exudyn integrates the vehicle, the track substructure steps the rails in lockstep,
         `cvts_mbs.solvers.cosim`; the default) or "exudyn-monolithic" (every coordinate in Exudyn,
         `CoupledForces`: the reference)
@@ -671,7 +674,8 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     rigid = _rigid_specs(model, state.q)
     flexible = _modal_specs(model, state.q)
     tolerances = dict(spectral_radius=spectral_radius, relative_tolerance=newton_tolerances[0],
-                      absolute_tolerance=newton_tolerances[1], integrator=integrator)
+                      absolute_tolerance=newton_tolerances[1], integrator=integrator,
+                      newmark=FOX_GOODWIN if integrator == "newmark" else None)
     if engine == "cosim":
         from .cosim import CosimForces
 

@@ -45,8 +45,21 @@ from .kernels import block_product, track_accept, track_predict, track_rates, tr
 PAD_RANK_TOLERANCE = 1e-12
 
 
-def generalized_alpha_constants(spectral_radius):
-    """(alpha_m, alpha_f, gamma, beta) of generalized-alpha for rho_inf in [0, 1] (Chung-Hulbert)."""
+#: Newmark's (beta, gamma) of the "newmark" integrator: Fox and Goodwin's 1/12, 1/2 (no numerical damping; the
+#: period error of fourth order, (omega h)^4 / 480 of the frequency, against (omega h)^2 / 12 of the trapezoidal
+#: rule; stable for omega h < sqrt(6)).
+FOX_GOODWIN = (1.0 / 12.0, 0.5)
+#: The implicit integrators (`implicit_constants`).
+IMPLICIT_INTEGRATORS = ("generalized-alpha", "newmark")
+
+
+def implicit_constants(integrator, spectral_radius=0.9):
+    """(alpha_m, alpha_f, gamma, beta) of an implicit integrator in Arnold and Bruels' form (as Exudyn):
+    "generalized-alpha" for rho_inf = ``spectral_radius`` in [0, 1] (Chung-Hulbert), or "newmark" (`FOX_GOODWIN`,
+    alpha_m = alpha_f = 0; ``spectral_radius`` unused)."""
+    if checks.choice("integrator", integrator, IMPLICIT_INTEGRATORS) == "newmark":
+        beta, gamma = FOX_GOODWIN
+        return 0.0, 0.0, gamma, beta
     rho = float(checks.non_negative("spectral_radius", spectral_radius))
     if rho > 1:
         raise InputError(f"spectral_radius: must lie in [0, 1], got {rho:g}")
@@ -100,16 +113,17 @@ class TrackSubstructure:
     step_s : time step h, s
     spectral_radius : generalized-alpha rho_inf
     memory, scheme : the pads' FD memory and time discretisation (`FractionalZener.stepper`)
+    integrator : the implicit integrator of the one-step solve (`implicit_constants`; the RK4 stages do not use it)
 
     ``rows`` (n_R, n_r) = [rail top at the 4 contacts; pad means] and ``compliance`` (n_R, n_R) H, in the
     model's mode order; the state ``q``, ``v``, ``a`` (2, n_r) is in the block order ``order``.
     """
 
-    def __init__(self, model, static_q, step_s, spectral_radius, memory="fast", scheme="gl"):
+    def __init__(self, model, static_q, step_s, spectral_radius, memory="fast", scheme="gl", integrator="generalized-alpha"):
         rail0, rail1 = model.blocks["rail_0"], model.blocks["rail_1"]
         self.n_r = rail0.stop - rail0.start
         h = float(checks.positive("step_s", step_s))
-        alpha_m, alpha_f, gamma, beta = generalized_alpha_constants(spectral_radius)
+        alpha_m, alpha_f, gamma, beta = implicit_constants(integrator, spectral_radius)
         r = (1 - alpha_f) / (1 - alpha_m)
         self.constants = np.array([h, alpha_m, alpha_f, gamma, beta, r])
         coupling, pad_rows = pad_coupling(model)
