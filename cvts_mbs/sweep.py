@@ -271,12 +271,15 @@ def sweep_cases(sweep):
 
 
 def basis_groups(cases):
-    """The cases by the inputs of their modal bases (`cvts_mbs.model.build_model`: options, rail, track, the
-    wheelset and the vehicle's geometry): {group hash: [cases]}. Cases of one group share their bases."""
+    """The cases by the inputs of their modal bases (`cvts_mbs.model.build_model`: options, rail, the track but
+    its pad element, the wheelset and the vehicle's geometry): {group hash: [cases]}. Cases of one group share
+    their bases (were a basis to depend on more, a worker would build it: slower, not wrong, the cache is keyed
+    by the basis's own inputs)."""
     groups = {}
     for case in cases:
         data = case.spec.to_dict()
-        inputs = {"options": data["options"], "rail": data["rail"], "track": data["track"],
+        track = {key: value for key, value in data["track"].items() if key != "pad_element"}
+        inputs = {"options": data["options"], "rail": data["rail"], "track": track,
                   "wheelset": data["vehicle"]["wheelset"], "geometry": data["vehicle"]["geometry"]}
         groups.setdefault(content_hash(inputs), []).append(case)
     return groups

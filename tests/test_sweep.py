@@ -163,6 +163,7 @@ rail_model = "beam"
 support = "point"
 track.beam_rail_modes_f_max_hz = 1500.0
 wheelset_modes_f_max_hz = 1500.0
+frequency = {{ f_min_hz = 5.0, f_max_hz = 200.0, step_hz = 5.0 }}
 
 [{axes_table}]
 {axes}
@@ -190,3 +191,19 @@ def test_bad_sweep_files_exit_2_with_one_line(tmp_path, capsys, parts, message):
     assert code == 2
     assert re.search(message, err), err
     assert not (tmp_path / "out").exists()
+
+
+def test_cli_on_a_running_scheduler_writes_its_summary(client, cache, tmp_path, capsys):
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY_FILE.format(top="", axes_table="axes", axes="seed = [12, 13]", analysis=""))
+    summary = tmp_path / "summary.json"
+    code, _ = cli(capsys, "sweep", path, "--out", tmp_path / "out", "--scheduler", client.scheduler.address,
+                  "--cache-dir", cache, "--json", summary, "--quiet")
+    assert code == 0
+    written = json.loads(summary.read_text())
+    assert {key: written[key] for key in ("cases_total", "cases_done", "cases_failed", "scheduler")} == {
+        "cases_total": 2, "cases_done": 2, "cases_failed": 0, "scheduler": client.scheduler.address}
+    assert open_dataset(written["dataset"])["status"].values.tolist() == ["completed", "completed"]
+    code, err = cli(capsys, "sweep", path, "--out", tmp_path / "out", "--scheduler", client.scheduler.address,
+                    "--workers", 2)
+    assert code == 2 and "--workers: only for the local cluster" in err
