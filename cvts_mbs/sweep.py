@@ -347,10 +347,20 @@ def run_case(case, analysis, cache_dir, results_dir=None):
             if results_dir is not None:
                 result.save(Path(results_dir) / f"{case.key}.time.h5")
     except Exception as exc:    # noqa: BLE001 (any failure of one case is recorded; the sweep goes on)
-        status, message = "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]
+        status, message = "failed", failure_message(exc)
+    return case_record(case, status, message, values, time.perf_counter() - started)
+
+
+def case_record(case, status, message="", values=None, wall_time_s=float("nan")):
+    """The record of a finished case (`run_case`); ``worker``: the host and process that made it."""
     return {"key": case.key, "spec_hash": case.spec.hash, "coordinates": case.coordinates, "status": status,
-            "message": message, "values": values, "wall_time_s": time.perf_counter() - started,
+            "message": message, "values": values or {}, "wall_time_s": wall_time_s,
             "worker": f"{platform.node()}:{os.getpid()}"}
+
+
+def failure_message(exc, stage=""):
+    """One line: ``[stage: ]ExceptionType: message``."""
+    return f"{stage}{type(exc).__name__}: {exc}".splitlines()[0]
 
 
 # --- the sweep --------------------------------------------------------------------------------------------------
@@ -407,10 +417,8 @@ class Sweep:
             try:
                 build_model(Scenario.from_spec(members[0].spec), cache_dir=self.cache_dir)
             except Exception as exc:    # noqa: BLE001 (the group's cases are recorded failed; the others go on)
-                message = f"modal bases: {type(exc).__name__}: {exc}".splitlines()[0]
-                failed.update({case.key: {"key": case.key, "spec_hash": case.spec.hash, "coordinates": case.coordinates,
-                                          "status": "failed", "message": message, "values": {}, "wall_time_s": 0.0}
-                               for case in members})
+                message = failure_message(exc, "modal bases: ")
+                failed.update({case.key: case_record(case, "failed", message) for case in members})
         elapsed = time.perf_counter() - started
         if self.progress and groups:
             print(f"  done in {elapsed:.1f} s", file=sys.stderr, flush=True)
@@ -469,9 +477,7 @@ class Sweep:
                 try:
                     record = future.result()
                 except Exception as exc:    # noqa: BLE001 (e.g. KilledWorker: its worker died too often)
-                    record = {"key": case.key, "spec_hash": case.spec.hash, "coordinates": case.coordinates,
-                              "status": "failed", "message": f"{type(exc).__name__}: {exc}".splitlines()[0],
-                              "values": {}, "wall_time_s": float("nan")}
+                    record = case_record(case, "failed", failure_message(exc))
                 self._keep(records, record)
                 bar.update()
         finally:
