@@ -22,7 +22,7 @@ import numpy as np
 import scipy.signal
 import scipy.stats
 
-from .errors import SolverError
+from .errors import InputError, SolverError
 from .excitation import sample_profile
 from .model import static_equilibrium
 from .solvers.frequency import solve_frequency
@@ -187,6 +187,10 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
     SolverError
         If the time-domain run stops early.
     """
+    steps_per_period = period_s / step_s
+    if abs(steps_per_period - round(steps_per_period)) > 1e-6 * steps_per_period:
+        raise InputError(f"step_s: must divide the multisine period {period_s:g} s into whole steps (the FRFs are "
+                         f"read from the last period's samples), got {step_s:g} ({steps_per_period:.4f} per period)")
     profile, lines = multisine(model, period_s, 1.0 / period_s, f_max_hz)
     duration = FADE_IN_S + periods * period_s
     started = time.perf_counter()

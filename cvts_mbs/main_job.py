@@ -217,7 +217,7 @@ class _Job:
         from .solvers.time_domain import check_step
 
         self.model = self.sim.model
-        check_step(self.model, self.options["step_s"])
+        check_step(self.model, self.options["step_s"], self.options["integrator"])
         static = self.sim.static
         self.summary["model"] = {"n_coordinates": int(self.model.n_q), "n_rail_modes": int(self.model.rail.n_modes),
                                  "n_wheelset_modes": int(self.model.wheelset.n_modes), "rails": 2, "wheelsets": 4}

@@ -204,7 +204,7 @@ def test_wheel_flat_impact_on_the_cosim_engine(beam_point):
     flat = FreshWheelFlat(length_m=0.05, wheel_radius_m=0.4575, start_m=0.2)
     runs = [simulate(beam_point, 0.012, STEP, defects=[(flat, (0, 1))], friction=False, progress=False,
                      newton_tolerances=TIGHT, engine=engine) for engine in ("cosim", "exudyn-monolithic")]
-    assert runs[0].metadata["integrator"] == "rk4"
+    assert runs[0].metadata["integrator"] == "newmark"      # the default
     cosim, monolithic = runs
     assert cosim.status == "completed"
     force = cosim.force["wheel_rail"]

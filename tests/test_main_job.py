@@ -66,8 +66,8 @@ def test_the_job_writes_every_file_and_a_summary_that_agrees_with_them(job):
     assert mat["xc_time_rail_acc"].shape == mat["xc_continuous_rail_acc"].shape == (mat["xc_lines_hz"].size, 8)
     assert "| stage | wall time (s) |" in (out / "summary.md").read_text()
     # the scenario's [simulation] options (none given: the defaults) reach both time-domain runs
-    assert result.metadata["integrator"] == summary["crosscheck"]["integrator"] == "rk4"
-    assert result.metadata["scheme"] == summary["crosscheck"]["fd_scheme"] == "bdf2"
+    assert result.metadata["integrator"] == summary["crosscheck"]["integrator"] == "newmark"
+    assert result.metadata["scheme"] == summary["crosscheck"]["fd_scheme"] == "bdf4"
     assert result.metadata["engine"] == summary["crosscheck"]["engine"] == "cosim"
 
 

@@ -72,30 +72,33 @@ def test_short_run_writes_results_and_a_summary_that_agrees_with_them(folder):
         assert (folder / "plots" / f"{name}.png").stat().st_size > 1000
 
 
-def test_the_default_rk4_bdf2_is_closer_to_the_fine_step_than_generalized_alpha(folder):
-    """The default (RK4 + BDF2 on the co-simulation) reaches the run and its metadata; --integrator, --fd-scheme
-    and --engine select the others. Through the dip, against the default at a quarter of the step (1e-5 s),
-    the default at 4e-5 s is off by 0.1 % of the force swing (measured; 0.3 % allowed), generalized-alpha + GL
-    by 1 %: its second-order period error dominates at this coarse step (> 3x asserted); the monolithic
-    engine gives the default's run (0.1 N)."""
-    scenario = reduced_scenario(folder, name="joint_rk4")
-    code, out, summary = run(folder, scenario, tag="rk4")
+def test_the_default_newmark_bdf4_is_closer_to_the_fine_step_than_generalized_alpha(folder):
+    """The default (Newmark (Fox-Goodwin) + BDF4 on the co-simulation) reaches the run and its metadata;
+    --integrator, --fd-scheme and --engine select the others. Through the dip, against the default at a quarter
+    of the step (1e-5 s), the default at 4e-5 s is off by < 0.3 % of the force swing, generalized-alpha + GL by
+    1 %: its second-order period error dominates at this coarse step (> 3x asserted); with tight Newton
+    tolerances the monolithic engine gives the co-simulation's run (0.1 N; the default tolerances leave up to
+    0.8 N of 58 kN at the loss of contact)."""
+    scenario = reduced_scenario(folder, name="joint_default")
+    code, out, summary = run(folder, scenario, tag="default")
     assert code == 0
     result = read_time_results(out)
     assert (result.metadata["integrator"], result.metadata["scheme"], result.metadata["engine"]) == \
-        ("rk4", "bdf2", "cosim")
-    assert json.loads(summary.read_text())["integrator"] == "rk4"
-    _, fine, _ = run(folder, scenario, "--dt", "1e-5", tag="rk4_fine")
+        ("newmark", "bdf4", "cosim")
+    assert json.loads(summary.read_text())["integrator"] == "newmark"
+    _, fine, _ = run(folder, scenario, "--dt", "1e-5", tag="default_fine")
     _, second_order, _ = run(folder, scenario, "--integrator", "generalized-alpha", "--fd-scheme", "gl", tag="ga")
-    _, monolithic, _ = run(folder, scenario, "--engine", "exudyn-monolithic", tag="monolithic")
+    tight = ("--newton-tolerances", "1e-10", "1e-8")      # both implicit engines converged far below 0.1 N
+    _, cosim, _ = run(folder, scenario, *tight, tag="cosim_tight")
+    _, monolithic, _ = run(folder, scenario, "--engine", "exudyn-monolithic", *tight, tag="monolithic")
     reference = read_time_results(fine).force["wheel_rail"][::4]
     swing = np.ptp(reference)
-    rk4_error = np.max(np.abs(result.force["wheel_rail"] - reference)) / swing
+    default_error = np.max(np.abs(result.force["wheel_rail"] - reference)) / swing
     ga_error = np.max(np.abs(read_time_results(second_order).force["wheel_rail"] - reference)) / swing
-    assert swing > 1e4 and rk4_error < 3e-3 and ga_error > 3 * rk4_error
+    assert swing > 1e4 and default_error < 3e-3 and ga_error > 3 * default_error
     assert read_time_results(monolithic).metadata["engine"] == "exudyn-monolithic"
-    np.testing.assert_allclose(read_time_results(monolithic).force["wheel_rail"], result.force["wheel_rail"],
-                               rtol=0, atol=0.1)
+    np.testing.assert_allclose(read_time_results(monolithic).force["wheel_rail"],
+                               read_time_results(cosim).force["wheel_rail"], rtol=0, atol=0.1)
 
 
 def test_random_profile_is_seeded_and_the_defect_selectable(folder):

@@ -10,9 +10,10 @@
        generalized-alpha symbols of velocity and acceleration, `integrator_symbols`): the same discrete
        system, so only round-off, Newton tolerance and transients are left;
    and (a) again at half the step, to show how the discretisation error shrinks. First of all the default
-   configuration (`ACCURATE`, on the default engine, the co-simulation): explicit RK4 with the second-order
-   BDF2 discretisation of the FD laws at the default step, against (a) and against (b') the frequency solver
-   with the BDF2 symbol and exact time derivatives (so that RK4's own error is left).
+   configuration (`ACCURATE`, on the default engine, the co-simulation): Newmark (Fox-Goodwin) with the
+   fourth-order BDF4 discretisation of the FD laws at the default step, against (a) and against (b) with
+   Newmark's symbols (the same discrete system); the FD schemes' symbols alone (exact time derivatives)
+   beside them.
 2. Random (linear): a long history under the German spectrum; Welch PSDs (Hann, 50 % overlap) against the
    pseudo-excitation PSDs, with the chi-square 95 % band of the Welch estimate; the fraction of frequency
    bins from 5 Hz to 3 kHz inside the band.
@@ -46,11 +47,11 @@ from cvts_mbs.crosscheck import (CHANNELS, SIGNIFICANT, frequency_frfs, frf_erro
                                  linear_crosscheck, octave_band_ratios, random_crosscheck, run_label)
 from cvts_mbs.io import write_json  # noqa: E402
 from cvts_mbs.simulation import Simulation  # noqa: E402
-from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR  # noqa: E402
+from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, DEFAULT_STEP_S  # noqa: E402
 
 
-#: The default configuration of `cvts_mbs.solvers.time_domain.simulate`: (integrator, FD scheme), the
-#: fourth-order RK4 with BDF2 on the default engine (the co-simulation).
+#: The default configuration of `cvts_mbs.solvers.time_domain.simulate`: (integrator, FD scheme), Newmark
+#: (Fox-Goodwin) with BDF4 on the default engine (the co-simulation).
 ACCURATE = (DEFAULT_INTEGRATOR, DEFAULT_FD_SCHEME)
 #: The target of the FRF comparison to 2 kHz: relative magnitude error and phase error (deg).
 FRF_TARGET = (0.02, 2.0)
@@ -115,7 +116,7 @@ def main(argv=None):
     parser.add_argument("--scenario", default="refined_300kmh")
     parser.add_argument("--rail", default="beam", choices=("solid", "beam"))
     parser.add_argument("--support", default="point", choices=("surface", "point"))
-    parser.add_argument("--step", type=float, default=1e-5, help="time step, s")
+    parser.add_argument("--step", type=float, default=DEFAULT_STEP_S, help="time step, s (default: the package's)")
     parser.add_argument("--period", type=float, default=0.2, help="multisine period, s")
     parser.add_argument("--periods", type=int, default=6, help="periods simulated after the fade-in (the lightly damped wheelset modes need ~1 s to settle)")
     parser.add_argument("--random-duration", type=float, default=10.0, help="random runs, simulated s")
@@ -139,8 +140,8 @@ def main(argv=None):
     # the FD schemes' symbols alone (exact time derivatives) against the continuous law, at the step
     summary["frf"]["fd_scheme_alone"] = {
         scheme: frf_errors(frequency_frfs(model, runs[0]["lines_hz"], args.step, scheme), runs[0]["continuous"],
-                           runs[0]["lines_hz"], 2000.0) for scheme in ("gl", "bdf2")}
-    # the headline: the default configuration (RK4 + BDF2 on the co-simulation) at the default step
+                           runs[0]["lines_hz"], 2000.0) for scheme in ("gl", "bdf2", "bdf4")}
+    # the headline: the default configuration (Newmark + BDF4 on the co-simulation) at the default step
     summary["frf_configuration"] = {"integrator": ACCURATE[0], "scheme": ACCURATE[1], "engine": runs[0]["engine"],
                                     "step_s": args.step}
     summary["max_frf_magnitude_error"] = {k: v["magnitude"] for k, v in runs[0]["errors_continuous"].items()}

@@ -3,7 +3,7 @@ wheelsets as modal bodies), the track substructure (`cvts_mbs.solvers.track`: bo
 with the end dampers, compiled) steps both rails in lockstep with the same scheme, and the two meet at
 the contacts and the pads' friction.
 
-RK4 (the default): Exudyn's RK44 evaluates the vehicle's forces at each stage; the callback first sets
+RK4: Exudyn's RK44 evaluates the vehicle's forces at each stage; the callback first sets
 up the track's stage state (the committed state advanced along the previous stage's rates), evaluates
 the contact forces (Hertz with loss of contact) and the pads' Berg friction there, explicitly, and then
 the track's stage accelerations. The step's result (Exudyn's end-of-step evaluation) is the track's RK4

@@ -21,9 +21,10 @@ every force element acts through one vectorised callback, `CoupledForces`, with 
 
 The force and history laws are evaluated for trial states any number of times per step; their
 histories (GL memory, Berg reference points) are committed once per accepted step, in the post-step
-hook. The integrator is Exudyn's classical RK4 (explicit, the default; its stages inside the step see
-the FD laws with the history interpolated between the steps, `cvts_mbs.elements.fractional.ZenerStepper.force`)
-or its generalized-alpha (implicit, modified Newton). The start is the static equilibrium (`cvts_mbs.model.static_equilibrium`): the FD laws act on
+hook. The integrator is Exudyn's implicit solver as Newmark's method with Fox and Goodwin's parameters
+(the default: no numerical damping, fourth-order period error) or as generalized-alpha (modified Newton
+either way), or its classical RK4 (explicit; its stages inside the step see the FD laws with the history
+interpolated between the steps, `cvts_mbs.elements.fractional.ZenerStepper.force`). The start is the static equilibrium (`cvts_mbs.model.static_equilibrium`): the FD laws act on
 deviations from it, so on a smooth track the system stays at rest.
 """
 
@@ -36,7 +37,7 @@ import scipy.sparse as sp
 from .. import checks
 from ..errors import InputError, SolverError
 from ..results import TimeResult
-from ..modal.basis import COUPLING_TOLERANCE
+from ..modal.basis import COUPLING_TOLERANCE, rail_blocks
 from .track import FOX_GOODWIN, pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
@@ -52,15 +53,17 @@ CONTACT_LAWS = ("nonlinear", "linear")
 #: Integrators of `simulate` (`cvts_mbs.exudyn_adapter.INTEGRATORS`) and the samples of the irregularity
 #: per step that their force evaluations need: the steps; RK4 also its half-step stages.
 INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "newmark": 1, "rk4": 2}
-#: Default time step of `simulate` and ``cvts-mbs simulate``, s.
-DEFAULT_STEP_S = 1e-5
+#: Default time step of `simulate` and ``cvts-mbs simulate``, s (16000 steps per 0.2 s multisine period).
+DEFAULT_STEP_S = 1.25e-5
 #: Default integrator and FD scheme: the accurate configuration. Against the continuous frequency solver to
-#: 2 kHz (validation/crosscheck.py's 400 lines, beam rail on point pads, h = 1e-5 s) RK4 with BDF2 leaves
-#: 0.23 % / 0.11 deg on the wheel-rail force and 0.64 % / 0.21 deg on the rail acceleration; generalized-alpha
-#: needs h < 2.5e-6 s with BDF2 for the same (5.4 % on the rail at 2.5e-6 s, 52 % at 1e-5 s) and GL's
-#: symbol alone is 7 % off at 1e-5 s (validation/step_accuracy.py).
-DEFAULT_INTEGRATOR = "rk4"
-DEFAULT_FD_SCHEME = "bdf2"
+#: 2 kHz (the linear multisine cross-check, 400 lines; largest magnitude / phase error) Newmark (Fox-Goodwin)
+#: with BDF4 at h = 1.25e-5 s leaves on the beam rail on point pads 0.31 % / 0.16 deg on the wheel-rail force,
+#: 0.78 % / 0.57 deg bogie, 0.16 % / 0.09 deg wheelset and 1.0 % / 1.7 deg rail acceleration (3.0 % / 4.1 deg
+#: at 2e-5 s: its velocity symbol is of second order), on the refined model at 2e-5 s 1.0 % / 0.85 deg on the
+#: rail; RK4 with BDF2 needs h = 1e-5 s for the same (0.64 % / 0.21 deg) and costs twice as much per simulated
+#: second; generalized-alpha's period error needs h < 2.5e-6 s (validation/step_accuracy.py).
+DEFAULT_INTEGRATOR = "newmark"
+DEFAULT_FD_SCHEME = "bdf4"
 #: Time-domain engines of `simulate`, the first the default: the co-simulation of the Exudyn vehicle with
 #: the track substructure (`cvts_mbs.solvers.cosim`), and every coordinate in Exudyn (`CoupledForces`).
 ENGINES = ("cosim", "exudyn-monolithic")
@@ -576,8 +579,13 @@ class _Recorder:
             irregularity=self.irregularity[:n], status=status, metadata=metadata)
 
 
-#: Steps per period of the highest retained mode that the default accuracy check asks for.
+#: Steps per period that the step check asks for at the top of the resolved band (`check_step`).
 STEPS_PER_PERIOD = 10
+#: Stability limits omega_max h of the integrators on an undamped oscillator: RK4's on the imaginary axis
+#: (2 sqrt 2), Fox-Goodwin's sqrt 6; generalized-alpha is unconditionally stable.
+STABILITY_LIMITS = {"rk4": 2.0 * np.sqrt(2.0), "newmark": np.sqrt(6.0), "generalized-alpha": np.inf}
+#: Fraction of the stability limit a step may use (the limit is of the undamped linearised model).
+STABILITY_MARGIN = 0.95
 
 
 def _rigid_specs(model, q0):
@@ -602,18 +610,42 @@ def _modal_specs(model, q0):
                           q0[model.blocks[name]]) for name in names]
 
 
-def check_step(model, step_s):
-    """The step must resolve the highest retained mode of the scenario (rail and wheelset f_max) with
-    `STEPS_PER_PERIOD` steps per period; raises InputError naming ``step_s`` otherwise."""
+def highest_frequency_rad_s(model):
+    """The highest natural frequency of the linearised coupled model (rad/s): the rails' modes on their pads at
+    the pads' high-frequency stiffness c / a (per block of the pad coupling G: eigenvalues of Omega^2 + (c / a) G)
+    and the wheelsets' retained modes (the car body and bogies are far lower; the contacts, Hertz in series
+    with the rails' residual flexibility, raise it by < 2 %, measured)."""
+    cached = getattr(model, "_highest_frequency_rad_s", None)
+    if cached is None:
+        coupling, _ = pad_coupling(model)
+        zener = model.groups["pads"].whole.zener
+        pad_stiffness = float(np.max(zener.c / zener.a))
+        omega2 = model.stiffness.diagonal()[model.blocks["rail_0"]]
+        rails = max(float(np.max(np.linalg.eigvalsh(np.diag(omega2[b]) + pad_stiffness * coupling[np.ix_(b, b)])))
+                    for b in rail_blocks(coupling))
+        cached = model._highest_frequency_rad_s = float(np.sqrt(max(rails, np.max(model.wheelset.omega_rad_s) ** 2)))
+    return cached
+
+
+def check_step(model, step_s, integrator=DEFAULT_INTEGRATOR):
+    """The step must (a) keep the integrator stable at the model's highest natural frequency
+    (`highest_frequency_rad_s`, `STABILITY_LIMITS` with `STABILITY_MARGIN`) and (b) resolve the band the results
+    are for, the scenario's frequency band up to the highest retained mode, with `STEPS_PER_PERIOD` steps per
+    period; raises InputError naming ``step_s`` and the rule otherwise."""
     scenario = model.scenario
     rail_f_max = (scenario.track.rail_modes_f_max_hz if scenario.rail_model == "solid"
                   else scenario.track.beam_rail_modes_f_max_hz)
-    f_max = max(rail_f_max, scenario.wheelset_modes_f_max_hz
-                if scenario.wheelset_model == "elastic" else 0.0)
-    limit = 1.0 / (STEPS_PER_PERIOD * f_max)
-    if step_s > limit * (1 + 1e-9):
-        raise InputError(f"step_s: must be <= {limit:.3g} s to resolve the highest retained mode "
-                         f"({f_max:g} Hz) with {STEPS_PER_PERIOD} steps per period, got {step_s:g}")
+    retained = max(rail_f_max, scenario.wheelset_modes_f_max_hz if scenario.wheelset_model == "elastic" else 0.0)
+    band = min(scenario.frequency_band_hz[1], retained)
+    resolution = 1.0 / (STEPS_PER_PERIOD * band)
+    if step_s > resolution * (1 + 1e-9):
+        raise InputError(f"step_s: must be <= {resolution:.3g} s to resolve {band:g} Hz (the scenario's band up to "
+                         f"its highest retained mode) with {STEPS_PER_PERIOD} steps per period, got {step_s:g}")
+    omega = highest_frequency_rad_s(model)
+    stability = STABILITY_MARGIN * STABILITY_LIMITS[integrator] / omega
+    if step_s > stability * (1 + 1e-9):
+        raise InputError(f"step_s: must be <= {stability:.3g} s for {integrator} to stay stable at the model's "
+                         f"highest natural frequency ({omega / (2 * np.pi):.4g} Hz), got {step_s:g}")
 
 
 def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(), friction=True, memory="fast",
@@ -638,10 +670,10 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     newton_tolerances : (relative, absolute N) Newton tolerances (`integrate_coupled`)
     scheme : time discretisation of the FD laws (`cvts_mbs.elements.grunwald.SCHEMES`: "gl" first order,
         "bdf2" (the default), "bdf3", "bdf4" of orders 2-4)
-    integrator : "rk4" (explicit classical Runge-Kutta, fourth order, the default; its half-step stages see
+    integrator : "rk4" (explicit classical Runge-Kutta, fourth order; its half-step stages see
         the FD laws at off-grid times, `ZenerStepper.force`, and the irregularity sampled at h / 2),
         "generalized-alpha" (implicit, second order, numerical damping by ``spectral_radius``) or "newmark"
-        (implicit, Fox-Goodwin: no numerical damping, fourth-order period error, `FOX_GOODWIN`);
+        (implicit, Fox-Goodwin: no numerical damping, fourth-order period error, `FOX_GOODWIN`; the default);
         `INPUT_SAMPLES_PER_STEP`, `DEFAULT_INTEGRATOR`
     engine : "cosim" (Exudyn integrates the vehicle, the track substructure steps the rails in lockstep,
         `cvts_mbs.solvers.cosim`; the default) or "exudyn-monolithic" (every coordinate in Exudyn,
@@ -664,7 +696,7 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     every = int(checks.positive("record_every", record_every))
     checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP)
     engine = ENGINES[0] if engine is None else checks.choice("engine", engine, ENGINES)
-    check_step(model, step)
+    check_step(model, step, integrator)
     n_steps = int(round(duration / step))
     if n_steps < 1:
         raise InputError(f"duration_s: must be at least one step ({step:g} s), got {duration:g}")
