@@ -12,11 +12,13 @@ import scipy.sparse as sp
 
 from cvts_mbs.elements.contact import HertzContact
 from cvts_mbs.elements.friction import BergFriction
+from cvts_mbs.errors import InputError
 from cvts_mbs.excitation import FreshWheelFlat
 from cvts_mbs.model import build_model, load_scenario, static_equilibrium
 from cvts_mbs.solvers import kernels
 from cvts_mbs.simulation import random_profile
-from cvts_mbs.solvers.time_domain import simulate
+from cvts_mbs.solvers.time_domain import (STABILITY_LIMITS, STABILITY_MARGIN, check_step, highest_frequency_rad_s,
+                                           simulate)
 from cvts_mbs.solvers.track import TrackSubstructure, implicit_constants, pad_coupling
 
 STEP = 4e-5            # s: resolves the small models' 2.5 kHz modes with 10 steps per period
@@ -228,3 +230,32 @@ def test_compiled_kernels_are_cached_for_a_fresh_process(tmp_path):
     second = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
     hits, misses = map(int, second.stdout.split())
     assert hits >= 1 and misses == 0, second.stdout
+
+
+# ----------------------------------------------------------------------------------------------
+# the step check: stability at the model's highest natural frequency
+# ----------------------------------------------------------------------------------------------
+
+def test_highest_frequency_equals_the_dense_eigenvalue_and_bounds_the_step(beam_point):
+    """The blockwise highest frequency of the rails on their pads (at the pads' high-frequency stiffness c / a)
+    equals the dense eigenvalue problem of the whole rail (1e-9), and sets each integrator's largest step:
+    RK4 at 2 sqrt 2 / omega_max, Newmark at sqrt 6 / omega_max (x `STABILITY_MARGIN`), generalized-alpha none."""
+    model = beam_point
+    coupling, _ = pad_coupling(model)
+    zener = model.groups["pads"].whole.zener
+    omega2 = model.stiffness.diagonal()[model.blocks["rail_0"]]
+    dense = np.sqrt(np.max(np.linalg.eigvalsh(np.diag(omega2) + float(np.max(zener.c / zener.a)) * coupling)))
+    omega = highest_frequency_rad_s(model)
+    assert omega == pytest.approx(max(dense, np.max(model.wheelset.omega_rad_s)), rel=1e-9)
+    check_step(model, STEP, "generalized-alpha")
+    with pytest.raises(InputError, match=r"^step_s: must be <= 4e-05 s to resolve 2500 Hz"):
+        check_step(model, 1.01 * STEP, "generalized-alpha")
+    stiff = dataclasses.replace(model)       # a stiffer model (its highest frequency 4x): stability decides
+    stiff._highest_frequency_rad_s = 4 * omega
+    for integrator in ("rk4", "newmark"):
+        limit = STABILITY_MARGIN * STABILITY_LIMITS[integrator] / (4 * omega)
+        assert limit < STEP
+        check_step(stiff, 0.999 * limit, integrator)
+        with pytest.raises(InputError, match=rf"^step_s: must be <= .* for {integrator} to stay stable"):
+            check_step(stiff, 1.01 * limit, integrator)
+    check_step(stiff, STEP, "generalized-alpha")
