@@ -99,3 +99,28 @@ def write_json(path, data):
     """Write ``data`` (numpy arrays allowed) as indented JSON, atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(data, indent=2, default=_to_json) + "\n")
+
+
+def markdown_sections(text):
+    """A Markdown text split at its ``## `` headings: [(heading or "" for the part before the first, body)]."""
+    parts = ("\n" + text).split("\n## ")
+    sections = [("", parts[0].lstrip("\n"))]
+    for part in parts[1:]:
+        heading, _, body = part.partition("\n")
+        sections.append(("## " + heading, body))
+    return sections
+
+
+def write_report_sections(path, text):
+    """Write the Markdown ``text`` into the report at ``path``, atomically: each of its ``## `` sections replaces
+    the file's section of the same heading, the file's other sections stay in place, new ones go to the end;
+    the text before the first heading is ``text``'s (the file's if ``text`` has none). Several scripts can so
+    each own sections of one report."""
+    path = Path(path)
+    head, *sections = markdown_sections(text)
+    new = dict(sections)
+    old_head, *old = markdown_sections(path.read_text()) if path.is_file() else [("", "")]
+    merged = [(heading, new.pop(heading, body)) for heading, body in old] + list(new.items())
+    parts = [(head[1] or old_head[1]).rstrip("\n")] + [f"{heading}\n{body.rstrip()}" for heading, body in merged]
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n\n".join(part for part in parts if part) + "\n")

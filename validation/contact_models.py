@@ -25,6 +25,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import cvts_mbs  # noqa: E402
+from cvts_mbs.io import write_report_sections  # noqa: E402
 from cvts_mbs.spec import CONTACT_MODELS, load_spec  # noqa: E402
 
 FAST = {"rail_model": "beam", "support": "point"}
@@ -155,16 +156,6 @@ def report_section(text, flats, speeds, folder):
         text.split("\n")[-2], ""])
 
 
-def write_report(section):
-    """Put ``section`` into REPORT.md in place of its previous version, or at the end."""
-    old = REPORT.read_text()
-    if REPORT_HEADING in old:
-        start = old.index(REPORT_HEADING)
-        following = old.find("\n## ", start + len(REPORT_HEADING))
-        old = old[:start] + (old[following + 1:] if following >= 0 else "")
-    REPORT.write_text(old.rstrip("\n") + "\n\n" + section)
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="validation/output/contact_models")
@@ -195,7 +186,7 @@ def main():
                "filter": {label: {"half_length_m": run["half_length_m"], "rms_above_1kHz": run["rms_above_1kHz"]}
                           for label, run in filtering.items()}, "wall_time_s": wall}
     (folder / "peaks.json").write_text(json.dumps(summary, indent=2) + "\n")
-    write_report(report_section(text, flats, args.speeds, folder))
+    write_report_sections(REPORT, report_section(text, flats, args.speeds, folder))
     print(text)
 
 

@@ -42,7 +42,7 @@ from scipy.signal import find_peaks  # noqa: E402
 from cvts_mbs import plotting  # noqa: E402
 from cvts_mbs.crosscheck import run_label  # noqa: E402
 from cvts_mbs.errors import InputError  # noqa: E402
-from cvts_mbs.io import atomic_path, write_json  # noqa: E402
+from cvts_mbs.io import write_json, write_report_sections  # noqa: E402
 from cvts_mbs.main_job import OUTPUTS  # noqa: E402
 from cvts_mbs.modal.profiles import SECTION_POINTS  # noqa: E402
 from cvts_mbs.modal.rails import load_rail  # noqa: E402
@@ -800,8 +800,7 @@ def write_outputs(variants, out, report, quick=False, started=None):
         "comparisons": comparisons, "paper": PAPER, "report": str(report), "figures": figures,
         "wall_time_s": time.perf_counter() - started,
     }
-    with atomic_path(report) as tmp:
-        tmp.write_text(report_markdown(summary, Path(report).resolve().parent))
+    write_report_sections(report, report_markdown(summary, Path(report).resolve().parent))   # others' sections stay
     write_json(out / "paper_comparison.json", summary)
     return summary
 
