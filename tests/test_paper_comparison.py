@@ -171,7 +171,8 @@ def test_the_crosscheck_section_tabulates_the_summary_and_names_the_outputs_meet
              "errors_vs_frequency_solver": errors, "errors_vs_discrete_frequency_solver": errors}]
     summary = {"rail": "beam", "support": "point", "step_s": 1e-5,
                "frf": {"lines": 400, "target": [0.02, 2.0], "runs": runs,
-                       "fd_scheme_alone": {"gl": errors, "bdf2": {name: good for name in names}}},
+                       "fd_scheme_alone": {"gl": errors, "bdf2": {name: good for name in names},
+                                           "bdf4": {name: good for name in names}}},
                "fraction_in_band": 0.97, "welch_band": [0.43, 1.8],
                "nonlinear_octave_band_ratio_db": [{"centre_hz": 8.0, **{name: 0.5 for name in names}}]}
     path = tmp_path / "crosscheck.json"

@@ -706,9 +706,10 @@ def crosscheck_section(path, report_dir):
         f"`validation/crosscheck.py`: the {x['rail']} rail on {x['support']} pads (the short default model). "
         "Linear FRFs: Berg friction off and Hertz linearised in both solvers; a periodic multisine irregularity "
         f"({frf['lines']} lines to 2 kHz) brought to its periodic steady state; FFT of the last period against "
-        "the frequency solver. Each run names its time integrator (the explicit classical RK4, the default; or "
-        "generalized-alpha, rho_inf 0.9), the discretisation of the FD laws (BDF2, second order, the default; or "
-        "GL, first order), the step and the engine (the co-simulation, the default). Largest magnitude / phase error over the lines (channels below 1e-3 "
+        "the frequency solver. Each run names its time integrator (Newmark with Fox and Goodwin's beta = 1/12, "
+        "the default; or generalized-alpha, rho_inf 0.9), the discretisation of the FD laws (BDF4, fourth order, "
+        "the default; or GL, first order), the step and the engine (the co-simulation, the default). Largest "
+        "magnitude / phase error over the lines (channels below 1e-3 "
         "of their maximum left out), against the frequency solver as the paper writes it (i omega, "
         "(i omega)^alpha):",
         "",
@@ -717,25 +718,25 @@ def crosscheck_section(path, report_dir):
         f"Target {100 * target_magnitude:g} % / {target_phase:g} deg to 2 kHz, met by: "
         + "; ".join(f"{run_label(run)}: {meeting(run['errors_vs_frequency_solver'])}" for run in runs) + ".",
         "",
-        "Against the frequency solver with the run's own discrete symbols (generalized-alpha: the FD scheme's "
-        "symbol and the integrator's steady-state symbols of velocity and acceleration, i.e. the same discrete "
-        "system; RK4: the FD scheme's symbol with exact time derivatives, so that RK4's own error is left):",
+        "Against the frequency solver with the run's own discrete symbols (the FD scheme's symbol and the "
+        "implicit integrator's steady-state symbols of velocity and acceleration, i.e. the same discrete system):",
         "",
         *table("errors_vs_discrete_frequency_solver"),
         "",
-        "What limits each configuration. Generalized-alpha reproduces its discrete system to round-off, Newton "
-        "tolerance and the transient left in the record; the rest is discretisation error of two kinds. The GL "
-        "symbol ((1 - e^(-i omega h)) / h)^alpha has the relative error alpha omega h / 2 (first order; 1.9 % "
-        "of the pads' FD part at 2 kHz, alpha = 0.3, h = 1e-5 s): on its own, with exact time derivatives, it "
-        f"leaves {alone('gl')}; BDF2's alone leaves {alone('bdf2')}. Generalized-alpha's relative period error "
-        "(omega h)^2 / 12 (0.13 % at 2 kHz) shifts each resonance; on the flanks of a resonance with damping "
-        "ratio zeta a shift d changes |H| by up to d / (2 zeta), 6.6 % for the elastic wheelset modes "
-        "(zeta = 1 %, an assumption of the wheelset file), and the rail's worst lines sit at the antiresonances "
-        "of its point receptance. The GL error is first order in h, generalized-alpha's second (compare the "
-        "two generalized-alpha steps). RK4 is fourth order in the integrator, BDF2's symbol error is alpha (omega h)^2 / 3 (0.16 % of "
-        "the FD part at 2 kHz), and the RK4 stages between the steps see the FD laws with their history "
-        "interpolated linearly (second order, on the history term only): that configuration, the default, holds "
-        "the FRFs to 2 kHz at h = 1e-5 s.",
+        "What limits each configuration. Both implicit integrators reproduce their discrete systems to round-off, "
+        "Newton tolerance and the transient left in the record; the rest is discretisation error. The GL symbol "
+        "((1 - e^(-i omega h)) / h)^alpha has the relative error alpha omega h / 2 (first order; 1.9 % of the "
+        "pads' FD part at 2 kHz, alpha = 0.3, h = 1e-5 s): on its own, with exact time derivatives, it leaves "
+        f"{alone('gl')}; BDF2's alone {alone('bdf2')}, BDF4's {alone('bdf4')}. Generalized-alpha's relative period "
+        "error (omega h)^2 / 12 (0.13 % at 2 kHz, h = 1e-5 s) shifts each resonance; on the flanks of a resonance "
+        "with damping ratio zeta a shift d changes |H| by up to d / (2 zeta), 6.6 % for the elastic wheelset modes "
+        "(zeta = 1 %, an assumption of the wheelset file), and the rail's worst lines sit at the antiresonances of "
+        "its point receptance. Fox and Goodwin's period error is (omega h)^4 / 480 (1e-5 at 2 kHz, h = 1.25e-5 s); "
+        "what is left of the default's error is its velocity symbol i omega (1 - (omega h)^2 / 12), second order, "
+        "in the damping forces (with an exact velocity symbol the beam's rail error at h = 2e-5 s falls from 3.0 % "
+        "to 0.4 %, frequency domain), so the default step is 1.25e-5 s (the refined model meets the target at "
+        "2e-5 s too). Explicit RK4 (`--integrator rk4`) holds the target with BDF2 at h = 1e-5 s at twice the cost; "
+        "its own error on the stiff rail modes' accelerations caps it at about 1.25e-5 s even with BDF4.",
         "",
     ]
     if "fraction_in_band" in x:
