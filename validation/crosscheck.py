@@ -27,15 +27,20 @@ Channels where the frequency solver's FRF is below 1e-3 of its largest value ove
 of the FRF errors (their relative error measures the transients, not the model).
 
     python validation/crosscheck.py [--scenario refined_300kmh] [--rail beam] [--support point]
-        [--period 0.2] [--periods 3] [--random-duration 10] [--skip-random] [--json SUMMARY] [--out DIR]
+        [--period 0.2] [--periods 6] [--random-duration 10] [--skip-random] [--jobs 2] [--json SUMMARY] [--out DIR]
+
+The five runs (three multisine, two random) are independent: ``--jobs`` processes (default: the usable cores)
+take them, longest first, from one model built before they fork.
 
 Writes ``crosscheck.json`` (and the file named by --json), ``frf_*.png``, ``psd_random.png``,
 ``nonlinear_bands.csv`` into the output folder.
 """
 
 import argparse
+import multiprocessing
 import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -111,6 +116,35 @@ def plot_psds(random_result, folder, filename):
     plotting.save_figure(fig, folder / filename, dpi=130)
 
 
+_MODEL = None   # the model of the worker processes (inherited by fork)
+
+
+def _run(task):
+    """One run of the script on `_MODEL`: ("linear", step, period, periods, integrator, scheme) or
+    ("random", step, duration, friction, contact)."""
+    kind, *options = task
+    if kind == "linear":
+        step, period, periods, integrator, scheme = options
+        return linear_crosscheck(_MODEL, step, period, periods, 2000.0, progress=False, integrator=integrator,
+                                 scheme=scheme)
+    step, duration, friction, contact = options
+    return random_crosscheck(_MODEL, step, duration, friction, contact, progress=False)
+
+
+def run_all(model, tasks, jobs):
+    """The results of `_run` for each task, in order; the longest (random) runs start first."""
+    global _MODEL
+    _MODEL = model
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i][0] != "random")
+    if jobs <= 1:
+        results = {i: _run(tasks[i]) for i in order}
+    else:
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+            futures = {i: pool.submit(_run, tasks[i]) for i in order}
+            results = {i: future.result() for i, future in futures.items()}
+    return [results[i] for i in range(len(tasks))]
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="refined_300kmh")
@@ -121,6 +155,7 @@ def main(argv=None):
     parser.add_argument("--periods", type=int, default=6, help="periods simulated after the fade-in (the lightly damped wheelset modes need ~1 s to settle)")
     parser.add_argument("--random-duration", type=float, default=10.0, help="random runs, simulated s")
     parser.add_argument("--skip-random", action="store_true")
+    parser.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)), help="processes (default: cores)")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "output" / "crosscheck")
     args = parser.parse_args(argv)
@@ -128,9 +163,14 @@ def main(argv=None):
     started = time.perf_counter()
     model = Simulation(args.scenario, rail_model=args.rail, support=args.support).model
     summary = {"scenario": args.scenario, "rail": args.rail, "support": args.support, "step_s": args.step}
-    runs = [linear_crosscheck(model, step, args.period, args.periods, 2000.0, integrator=integrator, scheme=scheme)
-            for step, integrator, scheme in ((args.step, *ACCURATE), (args.step, "generalized-alpha", "gl"),
-                                             (args.step / 2, "generalized-alpha", "gl"))]
+    tasks = [("linear", step, args.period, args.periods, integrator, scheme)
+             for step, integrator, scheme in ((args.step, *ACCURATE), (args.step, "generalized-alpha", "gl"),
+                                              (args.step / 2, "generalized-alpha", "gl"))]
+    if not args.skip_random:
+        tasks += [("random", args.step, args.random_duration, False, "linear"),
+                  ("random", args.step, args.random_duration, True, "nonlinear")]
+    results = run_all(model, tasks, args.jobs)
+    runs = results[:3]
     plot_frfs(runs, args.out)
     summary["frf"] = {"lines": int(runs[0]["lines_hz"].size), "target": list(FRF_TARGET), "runs": [
         {"integrator": run["integrator"], "scheme": run["scheme"], "engine": run["engine"], "step_s": run["step_s"],
@@ -147,11 +187,10 @@ def main(argv=None):
     summary["max_frf_magnitude_error"] = {k: v["magnitude"] for k, v in runs[0]["errors_continuous"].items()}
     summary["max_frf_phase_error_deg"] = {k: v["phase_deg"] for k, v in runs[0]["errors_continuous"].items()}
     if not args.skip_random:
-        linear_random = random_crosscheck(model, args.step, args.random_duration, False, "linear")
+        linear_random, nonlinear = results[3:]
         plot_psds(linear_random, args.out, "psd_random.png")
         summary["fraction_in_band"] = linear_random["fraction_in_band"]
         summary["welch_band"] = list(linear_random["band"])
-        nonlinear = random_crosscheck(model, args.step, args.random_duration, True, "nonlinear")
         plot_psds(nonlinear, args.out, "psd_nonlinear.png")
         rows = octave_band_ratios(nonlinear)
         summary["nonlinear_octave_band_ratio_db"] = rows
