@@ -52,14 +52,16 @@ CONTACT_MODELS = ("hertz", "hertz_trajectory", "winkler")
 OPTION_KEYS = ("rail_model", "wheelset_model", "support", "wheelset_modes_f_max_hz")
 
 
-def _rule(kind, message):
+def rule_error(kind, message):
+    """A validation error of a table's own rule; kind "field" messages start with the key they are about
+    (``"key: rule"``, reported as ``table.key: rule``)."""
     return PydanticCustomError(kind, message)
 
 
 def _whole(minimum):
     def check(value):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) or value < minimum:
-            raise _rule("whole_number", f"must be a whole number >= {minimum}, got {value!r}")
+            raise rule_error("whole_number", f"must be a whole number >= {minimum}, got {value!r}")
         return int(value)
     check.minimum = minimum
     return check
@@ -67,7 +69,7 @@ def _whole(minimum):
 
 def _open_unit(value):
     if not 0.0 < value < 1.0:
-        raise _rule("open_interval", f"must lie in (0, 1), got {value!r}")
+        raise rule_error("open_interval", f"must lie in (0, 1), got {value!r}")
     return value
 
 
@@ -100,7 +102,7 @@ def _reference(kind, reader):
             return reader(value)
         if isinstance(value, dict | ModelFile):
             return value
-        raise _rule("reference", f"must be the name of a {kind} file or its table, got {value!r}")
+        raise rule_error("reference", f"must be the name of a {kind} file or its table, got {value!r}")
     return BeforeValidator(resolve)
 
 
@@ -169,9 +171,9 @@ class AxleTable(Table):
     def _segments(self):
         stations = self.stations_m
         if len(stations) < 2 or any(b <= a for a, b in zip(stations[:-1], stations[1:])):
-            raise _rule("field", f"stations_m: must be a strictly increasing list of >= 2 positions, got {list(stations)}")
+            raise rule_error("field", f"stations_m: must be a strictly increasing list of >= 2 positions, got {list(stations)}")
         if len(self.diameters_m) != len(stations) - 1:
-            raise _rule("field", f"diameters_m: needs one diameter per segment ({len(stations) - 1}), "
+            raise rule_error("field", f"diameters_m: needs one diameter per segment ({len(stations) - 1}), "
                                  f"got {len(self.diameters_m)}")
         return self
 
@@ -201,7 +203,7 @@ class WheelsetFile(ModelFile):
         for key in ("contact_half_distance_m", "journal_half_distance_m"):
             half = getattr(self.geometry, key)
             if not (low <= -half and half <= high):
-                raise _rule("field", f"geometry.{key}: +-{half:g} m must lie on the axle [{low:g}, {high:g}] m")
+                raise rule_error("field", f"geometry.{key}: +-{half:g} m must lie on the axle [{low:g}, {high:g}] m")
         return self
 
 
@@ -274,7 +276,7 @@ class GermanConstantsTable(Table):
     @model_validator(mode="after")
     def _order(self):
         if not self.omega_r_rad_m < self.omega_s_rad_m < self.omega_c_rad_m:
-            raise _rule("order", "must satisfy omega_r_rad_m < omega_s_rad_m < omega_c_rad_m")
+            raise rule_error("order", "must satisfy omega_r_rad_m < omega_s_rad_m < omega_c_rad_m")
         return self
 
 
@@ -294,7 +296,7 @@ class SpectrumBandTable(Table):
     @model_validator(mode="after")
     def _order(self):
         if not self.wavelength_min_m < self.wavelength_max_m:
-            raise _rule("field", "wavelength_min_m: must be < band.wavelength_max_m")
+            raise rule_error("field", "wavelength_min_m: must be < band.wavelength_max_m")
         return self
 
 
@@ -316,7 +318,7 @@ class GermanSpectrumFile(ModelFile):
         if "low" in self.levels and "high" in self.levels:
             for key, low in self.levels["low"]:
                 if not low < getattr(self.levels["high"], key):
-                    raise _rule("field", f"levels.low.{key}: must be smaller than levels.high.{key} "
+                    raise rule_error("field", f"levels.low.{key}: must be smaller than levels.high.{key} "
                                          "(low/high labels swapped?)")
         return self
 
@@ -336,27 +338,27 @@ class RoughnessFile(ModelFile):
 
 def read_element(reference):
     """An element file (`ElementFile`) by name in ``models/elements`` or path."""
-    return _read(ElementFile, reference, "elements")
+    return read_model_file(ElementFile, reference, "elements")
 
 
 def read_wheelset(reference):
     """A wheelset file (`WheelsetFile`) by name in ``models/vehicles`` or path."""
-    return _read(WheelsetFile, reference, "vehicles")
+    return read_model_file(WheelsetFile, reference, "vehicles")
 
 
 def read_rail(reference):
     """A rail file (`RailFile`) by name in ``models/rails`` (case-insensitive) or path."""
-    return _read(RailFile, reference if "/" in str(reference) else str(reference).lower(), "rails")
+    return read_model_file(RailFile, reference if "/" in str(reference) else str(reference).lower(), "rails")
 
 
 def read_german_spectrum(reference):
     """A German-spectrum file (`GermanSpectrumFile`) by name in ``models/excitation`` or path."""
-    return _read(GermanSpectrumFile, reference, "excitation")
+    return read_model_file(GermanSpectrumFile, reference, "excitation")
 
 
 def read_roughness(reference):
     """A roughness file (`RoughnessFile`) by name in ``models/excitation`` or path."""
-    return _read(RoughnessFile, reference, "excitation")
+    return read_model_file(RoughnessFile, reference, "excitation")
 
 
 class VehicleFile(ModelFile):
@@ -374,7 +376,7 @@ class VehicleFile(ModelFile):
 
 def read_vehicle(reference):
     """A vehicle file (`VehicleFile`) by name in ``models/vehicles`` or path."""
-    return _read(VehicleFile, reference, "vehicles")
+    return read_model_file(VehicleFile, reference, "vehicles")
 
 
 class TrackFile(ModelFile):
@@ -398,7 +400,7 @@ class TrackFile(ModelFile):
 
 def read_track(reference):
     """A track file (`TrackFile`) by name in ``models/tracks`` or path."""
-    return _read(TrackFile, reference, "tracks")
+    return read_model_file(TrackFile, reference, "tracks")
 
 
 # --- the scenario -----------------------------------------------------------------------------------------------
@@ -432,7 +434,7 @@ class ContactTable(Table):
     @model_validator(mode="after")
     def _filter_once(self):
         if self.contact_filter and self.model == "winkler":
-            raise _rule("field", "contact_filter: must be false with model = 'winkler' (the bed averages the "
+            raise rule_error("field", "contact_filter: must be false with model = 'winkler' (the bed averages the "
                                  "profile over its contact zone itself)")
         return self
 
@@ -445,7 +447,7 @@ class IrregularityTable(Table):
     @model_validator(mode="after")
     def _order(self):
         if not self.wavelength_min_m < self.wavelength_max_m:
-            raise _rule("field", f"wavelength_min_m: must be smaller than wavelength_max_m, got "
+            raise rule_error("field", f"wavelength_min_m: must be smaller than wavelength_max_m, got "
                                  f"{(self.wavelength_min_m, self.wavelength_max_m)}")
         return self
 
@@ -458,7 +460,7 @@ class FrequencyTable(Table):
     @model_validator(mode="after")
     def _order(self):
         if not self.f_min_hz < self.f_max_hz:
-            raise _rule("field", f"f_min_hz: must be smaller than f_max_hz, got {(self.f_min_hz, self.f_max_hz)}")
+            raise rule_error("field", f"f_min_hz: must be smaller than f_max_hz, got {(self.f_min_hz, self.f_max_hz)}")
         return self
 
 
@@ -507,7 +509,7 @@ class ModelSpec(ModelFile):
     @model_validator(mode="after")
     def _crown_for_the_filter(self):
         if self.contact.contact_filter and self.rail.section.crown_radius_m is None:
-            raise _rule("field", "rail.section.crown_radius_m: required for contact.contact_filter = true (the "
+            raise rule_error("field", "rail.section.crown_radius_m: required for contact.contact_filter = true (the "
                                  "Hertz patch's length)")
         return self
 
@@ -532,8 +534,9 @@ def content_hash(data):
 
 # --- reading and errors -----------------------------------------------------------------------------------------
 
-def _read(cls, reference, kind):
-    """``reference``: a name in ``models/<kind>``, a path, or the file's table (dict, validated inline)."""
+def read_model_file(cls, reference, kind):
+    """A model file validated as the table ``cls`` (with its source and SHA-256): ``reference`` is a name in
+    ``models/<kind>``, a path, or the file's table (dict, validated inline); bad content raises `InputError`."""
     if isinstance(reference, dict):
         return _validate(cls, reference, "")
     path = resolve_model_file(reference, kind)
@@ -626,7 +629,7 @@ def load_spec(scenario, **overrides):
     else:
         path = resolve_model_file(scenario, "scenarios")
         source = f"{path.name}: "
-        spec = _read(ModelSpec, scenario, "scenarios")
+        spec = read_model_file(ModelSpec, scenario, "scenarios")
         spec = spec.model_copy(update={"sources": _sources(spec)})
     given = {key: value for key, value in overrides.items() if value is not None}
     if not given:

@@ -49,7 +49,7 @@ import numpy as np
 from pydantic import BeforeValidator, Field, Strict, model_validator
 
 from .errors import InputError
-from .spec import ModelFile, Positive, Table, _read, _rule, content_hash, load_spec
+from .spec import ModelFile, Positive, Table, content_hash, load_spec, read_model_file, rule_error
 
 #: What a case can run: the frequency solve (`Simulation.frequency`) and a time-domain run (`Simulation.simulate`).
 ANALYSES = ("frequency", "simulate")
@@ -123,11 +123,11 @@ def _axis_values(value):
         bounds = value.get("range")
         if set(value) != {"range"} or not isinstance(bounds, list) or len(bounds) not in (2, 3) or any(
                 isinstance(b, bool) or not isinstance(b, int) for b in bounds) or (len(bounds) == 3 and bounds[2] == 0):
-            raise _rule("axis_range", f"must be a list of values or {{range = [start, stop]}} or {{range = [start, "
+            raise rule_error("axis_range", f"must be a list of values or {{range = [start, stop]}} or {{range = [start, "
                                       f"stop, step]}} of whole numbers (step not 0), got {value!r}")
         value = list(range(*bounds))
     if isinstance(value, list) and len({json.dumps(v, sort_keys=True) for v in value}) != len(value):
-        raise _rule("distinct", f"values must be distinct, got {value!r}")
+        raise rule_error("distinct", f"values must be distinct, got {value!r}")
     return value
 
 
@@ -156,7 +156,7 @@ class AnalysisTable(Table):
     def _quantities_of_the_analyses(self):
         for name in self.quantities or ():
             if QUANTITIES[name].analysis not in self.analyses:
-                raise _rule("field", f"quantities: {name} needs the analysis {QUANTITIES[name].analysis!r} "
+                raise rule_error("field", f"quantities: {name} needs the analysis {QUANTITIES[name].analysis!r} "
                                      f"(analyses = {list(self.analyses)})")
         return self
 
@@ -182,20 +182,20 @@ class SweepFile(ModelFile):
         grouped = set()
         for index, group in enumerate(self.zip):
             if len(group) < 2:
-                raise _rule("field", f"zip[{index}]: a zip group needs at least 2 axes, got {list(group)}")
+                raise rule_error("field", f"zip[{index}]: a zip group needs at least 2 axes, got {list(group)}")
             for key in group:
                 if key not in self.axes:
-                    raise _rule("field", f"zip[{index}]: {key!r} is not an axis (axes: {', '.join(self.axes)})")
+                    raise rule_error("field", f"zip[{index}]: {key!r} is not an axis (axes: {', '.join(self.axes)})")
                 if key in grouped:
-                    raise _rule("field", f"zip[{index}]: {key!r} is in two zip groups")
+                    raise rule_error("field", f"zip[{index}]: {key!r} is in two zip groups")
                 grouped.add(key)
             lengths = {key: len(self.axes[key]) for key in group}
             if len(set(lengths.values())) > 1:
-                raise _rule("field", f"zip[{index}]: zipped axes must have equal lengths, got "
+                raise rule_error("field", f"zip[{index}]: zipped axes must have equal lengths, got "
                                      + ", ".join(f"{key} {n}" for key, n in lengths.items()))
         for key in self.axes:
             if _scenario_key(key) in map(_scenario_key, self.overrides):
-                raise _rule("field", f"axes.{key}: also set in [overrides]")
+                raise rule_error("field", f"axes.{key}: also set in [overrides]")
         return self
 
     @property
@@ -213,7 +213,7 @@ def _scenario_key(key):
 
 def read_sweep(reference):
     """A sweep file (`SweepFile`) by name in ``models/sweeps``, path, or its table; raises `InputError`."""
-    return _read(SweepFile, reference, "sweeps")
+    return read_model_file(SweepFile, reference, "sweeps")
 
 
 # --- the cases --------------------------------------------------------------------------------------------------
