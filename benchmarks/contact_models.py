@@ -9,7 +9,7 @@ of ``--repeats`` runs.
 
 In the time domain (`time_domain_costs`): wall seconds per simulated second of each contact model and of point
 Hertz with the contact filter, in one process on the same model (wheel_flat_100kmh with its 50 mm flat and the
-random irregularity, beam rail on point pads, the default engine: co-simulation, RK4 + BDF2, h = 1e-5 s),
+random irregularity, beam rail on point pads, the default engine and schemes: co-simulation, Newmark + BDF4, the scenario's step 1e-5 s),
 each run ``--run-s`` long after one warm-up run per model (numba compilation), relative to point Hertz.
 
     python benchmarks/contact_models.py [--json PATH] [--cells 32 64 128] [--repeats 5] [--run-s 0.01]

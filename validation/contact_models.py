@@ -4,7 +4,7 @@ of the dipped joint for point Hertz on the combined profile (``hertz``), on the 
 refined_300kmh above 1 kHz (frequency solver).
 
 Time domain: beam rail on point pads (the scenarios' default step 1e-5 s resolves its modes), the default engine
-(co-simulation, RK4 + BDF2), smooth rails. A flat (wheel_flat_100kmh's ``[[defects]]``, 50 mm and 20 mm) runs
+(co-simulation, Newmark + BDF4, the scenarios' step), smooth rails. A flat (wheel_flat_100kmh's ``[[defects]]``, 50 mm and 20 mm) runs
 until 15 ms after it reaches the rail; its peak is the largest force on its wheel. The dipped joint
 (dipped_joint_200kmh) as the scenario gives it (0.05 s), the peak over all wheels.
 
@@ -129,8 +129,8 @@ def report_section(text, flats, speeds, folder):
     rel = Path(folder).resolve().relative_to(REPORT.parent)
     return "\n".join([
         REPORT_HEADING, "",
-        "`validation/contact_models.py`. Time domain: beam rail on point pads, the default engine (co-simulation, RK4 "
-        "+ BDF2, h = 1e-5 s), smooth rails; the fresh flats of wheel_flat_100kmh (50 mm, and 20 mm by an override of "
+        "`validation/contact_models.py`. Time domain: beam rail on point pads, the default engine and schemes "
+        "(co-simulation, Newmark + BDF4) at the scenarios' step (1e-5 s), smooth rails; the fresh flats of wheel_flat_100kmh (50 mm, and 20 mm by an override of "
         "its `[[defects]]`), each run to 15 ms after the flat reaches the rail, and dipped_joint_200kmh. `hertz`: point "
         "Hertz on the radial profile of the flat (the combined profile); `hertz_trajectory`: point Hertz on the "
         "wheel-centre trajectory (a lone fresh flat on a smooth rail: its closed form, the wheel pivoting on the "
