@@ -63,11 +63,12 @@ OUTPUTS = ("wheel_rail_force", "rail_acc")
 COLUMN = 0
 
 
-def sweep_table():
-    """The sweep file (as a table) of the runs."""
+def sweep_table(friction=True):
+    """The sweep file (as a table) of the runs; ``friction`` False: the Berg friction off in both solvers."""
     return {"name": "monte_carlo", "scenario": "refined_300kmh", "overrides": FAST,
             "axes": {"seed": {"range": [1, SEEDS + 1]}},
-            "analysis": {"analyses": ["simulate"], "duration_s": FADE_IN_S + ANALYSED_S, "full_results": True}}
+            "analysis": {"analyses": ["simulate"], "duration_s": FADE_IN_S + ANALYSED_S, "full_results": True,
+                         "friction": friction}}
 
 
 def equivalent_segments(n_samples, segment):
@@ -95,14 +96,16 @@ def main():
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "output" / "monte_carlo")
     parser.add_argument("--runs", type=Path, default=Path("out") / "monte_carlo")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--no-friction", action="store_true",
+                        help="Berg friction off in both solvers (separates the friction's equivalent linearisation)")
     args = parser.parse_args()
     started = time.perf_counter()
-    sweep = Sweep(sweep_table(), args.runs)
+    sweep = Sweep(sweep_table(not args.no_friction), args.runs)
     summary = sweep.run(workers=args.workers)
     if summary["cases_done"] != SEEDS:
         raise SystemExit(f"{summary['cases_done']} of {SEEDS} runs done: see {summary['dataset']}")
     runs = [read_time_results(args.runs / CASES_FOLDER / f"{case.key}.time.h5") for case in sweep.cases]
-    report = {"seeds": SEEDS, "analysed_s": ANALYSED_S, "segment_s": SEGMENT_S, "band_hz": BAND_HZ,
+    report = {"seeds": SEEDS, "friction": not args.no_friction, "analysed_s": ANALYSED_S, "segment_s": SEGMENT_S, "band_hz": BAND_HZ,
               "column": "wheelset 1 right", "sweep_wall_s": summary["wall_time_s"], "outputs": {}}
     plt = plotting.pyplot()
     fig, axes = plt.subplots(2, len(OUTPUTS), figsize=(11, 7))
@@ -111,7 +114,8 @@ def main():
         (freq, _), n_samples, segment = estimates[0]
         psd = np.array([p for (_, p), _, _ in estimates])           # (seeds, bins)
         band = (freq >= BAND_HZ[0]) & (freq <= BAND_HZ[1])
-        reference = Simulation(sweep.cases[0].spec, progress=False).frequency(freq_hz=freq[band]).psd[name][:, COLUMN]
+        reference = Simulation(sweep.cases[0].spec, progress=False).frequency(
+            friction=not args.no_friction, freq_hz=freq[band]).psd[name][:, COLUMN]
         kept = reference >= SIGNIFICANT * reference.max()
         ratio = psd[:, band][:, kept] / reference[kept]               # (seeds, kept bins)
         k_eq = equivalent_segments(n_samples, segment)
