@@ -5,8 +5,9 @@ The runs are one `cvts_mbs.sweep` (a ``seed`` axis of `SEEDS` seeds, the time-do
 refined_300kmh on the fast model (beam rails on point pads, modes to 1.5 kHz), nonlinear Hertz and Berg friction,
 h = 1e-5 s, `FADE_IN_S` + `ANALYSED_S` simulated per seed. Each run's Welch PSD (Hann, `SEGMENT_S` segments,
 50 % overlap, after the fade-in) of the wheel-rail force and the rail acceleration at wheel 1 (right) is divided
-by the frequency solver's PSD (friction equivalent-linearised) at the Welch bins of `BAND_HZ` whose PSD is at
-least `SIGNIFICANT` of the largest.
+by the frequency solver's PSD (friction equivalent-linearised) as that estimate sees it, averaged over the
+window's spectral kernel (`welch_expectation`), at the Welch bins of `BAND_HZ` whose PSD is at least
+`SIGNIFICANT` of the largest.
 
 A Welch estimate of K_eq equivalent independent segments scatters by 1/sqrt(K_eq) (relative standard deviation;
 Welch 1967, the overlap's correlation from the window); the mean of N independent seeds by 1/sqrt(N K_eq): its
@@ -91,6 +92,22 @@ def welch(result, name):
                               noverlap=segment // 2), values.size, segment
 
 
+def welch_expectation(simulation, bins_hz, name, friction, segment, sample_s):
+    """The frequency solver's PSD of ``name`` as a Welch estimate of ``segment``-sample Hann segments sees it: its
+    expected value, the PSD averaged over the window's spectral kernel |W(f - f_k)|^2 around each bin f_k
+    (solved on a grid 16 times finer than the bins, over the band widened by 4 bins each side). Narrow
+    antiresonances of the rails' point receptance, deep in the PSD, are filled so by the estimate itself."""
+    spacing = 1.0 / (segment * sample_s)
+    fine = np.arange(max(bins_hz[0] - 4 * spacing, spacing / 16), bins_hz[-1] + 4 * spacing, spacing / 16)
+    psd = simulation.frequency(friction=friction, freq_hz=fine).psd[name][:, COLUMN]
+    n_fft = 64 * segment
+    kernel = np.abs(np.fft.fft(scipy.signal.get_window("hann", segment), n_fft)) ** 2
+    offsets = np.fft.fftfreq(n_fft, sample_s)
+    order = np.argsort(offsets)
+    weights = np.interp(fine[None, :] - np.asarray(bins_hz)[:, None], offsets[order], kernel[order], left=0, right=0)
+    return weights @ psd / weights.sum(axis=1)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "output" / "monte_carlo")
@@ -114,8 +131,9 @@ def main():
         (freq, _), n_samples, segment = estimates[0]
         psd = np.array([p for (_, p), _, _ in estimates])           # (seeds, bins)
         band = (freq >= BAND_HZ[0]) & (freq <= BAND_HZ[1])
-        reference = Simulation(sweep.cases[0].spec, progress=False).frequency(
-            friction=not args.no_friction, freq_hz=freq[band]).psd[name][:, COLUMN]
+        sample_s = float(runs[0].time_s[1] - runs[0].time_s[0])
+        reference = welch_expectation(Simulation(sweep.cases[0].spec, progress=False), freq[band], name,
+                                      not args.no_friction, segment, sample_s)
         kept = reference >= SIGNIFICANT * reference.max()
         ratio = psd[:, band][:, kept] / reference[kept]               # (seeds, kept bins)
         k_eq = equivalent_segments(n_samples, segment)
