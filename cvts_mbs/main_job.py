@@ -227,13 +227,11 @@ class _Job:
         scenario = self.scenario
         self.spectrum = scenario.irregularity_spectrum()
         self.freq_result = result = self.sim.frequency(friction=True)
-        freq = result.freq_hz
+        freq, solved = result.freq_hz, result.metadata     # `cvts_mbs.simulation.frequency_summary`
         self.summary["frequency"] = {
-            "band_hz": [float(freq[0]), float(freq[-1])], "step_hz": scenario.frequency_step_hz, "friction": True,
-            "rms": {name: result.rms(name).tolist() for name in OUTPUTS},
-            "dominant_frequencies_hz": {name: result.dominant_frequencies_hz(name).tolist() for name in OUTPUTS},
-            "friction_amplitude_m": result.friction_amplitude_m, "solve_time_s": result.wall_time_s,
-        }
+            "band_hz": [float(freq[0]), float(freq[-1])], "step_hz": scenario.frequency_step_hz,
+            **{key: solved[key] for key in ("friction", "rms", "dominant_frequencies_hz", "friction_amplitude_m",
+                                            "solve_time_s")}}
         result.save(self.written(self.out / "frequency.h5"))
 
     def time_domain(self):

@@ -73,6 +73,14 @@ def _open_unit(value):
     return value
 
 
+def _ascending(table, low, high):
+    """``table`` if its field ``low`` is smaller than its field ``high``, else the rule's error (a model validator's)."""
+    values = getattr(table, low), getattr(table, high)
+    if not values[0] < values[1]:
+        raise rule_error("field", f"{low}: must be smaller than {high}, got {values}")
+    return table
+
+
 Number = Annotated[float, Strict(), Field(allow_inf_nan=False)]
 Positive = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
@@ -295,9 +303,7 @@ class SpectrumBandTable(Table):
 
     @model_validator(mode="after")
     def _order(self):
-        if not self.wavelength_min_m < self.wavelength_max_m:
-            raise rule_error("field", "wavelength_min_m: must be < band.wavelength_max_m")
-        return self
+        return _ascending(self, "wavelength_min_m", "wavelength_max_m")
 
 
 class ConventionTable(Table):
@@ -446,10 +452,7 @@ class IrregularityTable(Table):
 
     @model_validator(mode="after")
     def _order(self):
-        if not self.wavelength_min_m < self.wavelength_max_m:
-            raise rule_error("field", f"wavelength_min_m: must be smaller than wavelength_max_m, got "
-                                 f"{(self.wavelength_min_m, self.wavelength_max_m)}")
-        return self
+        return _ascending(self, "wavelength_min_m", "wavelength_max_m")
 
 
 class FrequencyTable(Table):
@@ -459,9 +462,7 @@ class FrequencyTable(Table):
 
     @model_validator(mode="after")
     def _order(self):
-        if not self.f_min_hz < self.f_max_hz:
-            raise rule_error("field", f"f_min_hz: must be smaller than f_max_hz, got {(self.f_min_hz, self.f_max_hz)}")
-        return self
+        return _ascending(self, "f_min_hz", "f_max_hz")
 
 
 class SimulationTable(Table):

@@ -35,9 +35,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import checks
+from ..elements.contact import LinearisedContact
 from ..errors import InputError, SolverError
-from ..results import TimeResult
 from ..modal.basis import COUPLING_TOLERANCE, rail_blocks
+from ..results import TimeResult
 from .track import FOX_GOODWIN, pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
@@ -354,8 +355,6 @@ def contact_law(model, static_q, contact):
     """The contact law of a run: the model's contacts ("nonlinear": Hertz or the Winkler beds,
     `cvts_mbs.model.contact_element`) or the Hertz law linearised about the static loads ("linear", as the
     frequency solver; a point law only: the Winkler beds' input is per cell)."""
-    from ..elements.contact import LinearisedContact
-
     checks.choice("contact", contact, CONTACT_LAWS)
     contacts = model.groups["contacts"]
     law = contacts.element
@@ -376,8 +375,6 @@ def contact_forces(law, approach, cell_profile):
 def contact_lost(law, approach, force):
     """(8,) bool: the contact is lost (no force; for the linearised law, which has no loss of contact, where
     the approach is <= 0)."""
-    from ..elements.contact import LinearisedContact
-
     return approach <= 0 if isinstance(law, LinearisedContact) else force <= 0
 
 
