@@ -13,8 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import checks
 from ..errors import InputError
 from ..io import atomic_path
+
+#: Written into every saved basis; enters the basis cache key, so that a change of what a basis stores
+#: invalidates the cached files (`cvts_mbs.modal.cache.cache_key`). Version 2 adds the ``arrays`` group.
+BASIS_FORMAT = "cvts-mbs modal basis 2"
 
 #: Relative size below which an entry of a pad coupling G counts as no coupling between two rail modes.
 COUPLING_TOLERANCE = 1e-10
@@ -52,6 +57,17 @@ class ModalBasis:
         (e.g. ``running_surface``, ``pad_faces``, ``journals``, ``wheels``)
     mode_classes : (n_modes,) one of `MODE_CLASSES` each
     metadata : JSON-serialisable dict (body, model, mesh, material, ends, ``input_hash``, ...)
+    arrays : name -> numpy array, further data too large for the metadata. Rails keep here their axial
+        field for `rows_at` and `residual_at` (``metadata["rail_line"]`` describes it,
+        `cvts_mbs.modal.rail_line`):
+
+        - waveguide (``kind`` "sine"): ``line_wavenumbers_rad_m``, ``line_phases_rad`` (n_modes,) and
+          ``line_section_shapes`` (n_points, 3, n_modes) at the section points
+          ``metadata["rail_line"]["points"]``; with a residual, ``line_residual_wavenumbers_rad_m``,
+          ``line_residual_phases_rad``, ``line_residual_terms_m_N`` (n_terms,);
+        - beam (``kind`` "beam"): ``line_rotation_<plane>`` (n_nodes, n_modes) nodal rotations psi
+          (the deflections are the ``running_surface`` rows of ``shapes``); with a residual,
+          ``line_residual_element_blocks_m_N`` (n_elements, 4, 4).
     """
 
     frequencies_hz: np.ndarray
@@ -60,6 +76,7 @@ class ModalBasis:
     node_sets: dict
     mode_classes: list
     metadata: dict = dataclasses.field(default_factory=dict)
+    arrays: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         self.frequencies_hz = np.asarray(self.frequencies_hz, dtype=float)
@@ -67,6 +84,7 @@ class ModalBasis:
         self.coordinates = np.asarray(self.coordinates, dtype=float)
         self.node_sets = {k: np.asarray(v, dtype=np.int64) for k, v in self.node_sets.items()}
         self.mode_classes = [str(c) for c in self.mode_classes]
+        self.arrays = {k: np.asarray(v) for k, v in self.arrays.items()}
         n_nodes, n_modes = self.coordinates.shape[0], self.frequencies_hz.size
         if self.shapes.shape != (n_nodes, 3, n_modes):
             raise ValueError(f"shapes: expected shape {(n_nodes, 3, n_modes)}, got {self.shapes.shape}")
@@ -116,13 +134,87 @@ class ModalBasis:
         spline = CubicSpline(x_nodes, rows, axis=0)
         return np.where(on_node[:, None], rows[closest], spline(x))
 
+    def rows_at(self, x_m, point="running_surface", direction="z"):
+        """Mode-shape rows at any positions along the rail, exact (moving contacts), (n_x, n_modes), m/sqrt(kg).
+
+        Parameters
+        ----------
+        x_m : (n_x,) positions along the rail, m: within the rail, or any value on a ring rail
+            (``ends`` "periodic": wrapped, so a vehicle can circle it)
+        point : a line section point of the rail (``metadata["rail_line"]["points"]``, e.g.
+            ``running_surface`` = ``railhead``, ``foot``)
+        direction : "x", "y" or "z"
+
+        Waveguide rail: section amplitude times sin / cos(k x + phi), exact. Beam rail: the element
+        shape functions between the nodes (exact for the FE model; a beam section is rigid, so every
+        point carries the same u_y, u_z, and u_x = 0). At a stored node both equal the stored row.
+        (`shapes_along` keeps its cubic spline through the stored nodes.)
+        """
+        from . import rail_line
+
+        line = self._rail_line()
+        checks.choice("direction", direction, ("x", "y", "z"))
+        name = "railhead" if point == "running_surface" else point
+        checks.choice("point", name, line["points"] + ["running_surface"])
+        component = "xyz".index(direction)
+        if line["kind"] == "sine":
+            x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
+            if line["ends"] != "periodic" and np.any((x < 0) | (x > line["length_m"])):
+                raise InputError(f"x_m: positions must lie on the rail [0, {line['length_m']:g}] m")
+            amplitudes = self.arrays["line_section_shapes"][line["points"].index(name), component]
+            return rail_line.sine_rows(x_m, self.arrays["line_wavenumbers_rad_m"], self.arrays["line_phases_rad"],
+                                       amplitudes, axial=direction == "x")
+        plane = {"z": "vertical", "y": "lateral"}.get(direction)
+        x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
+        if plane not in line["planes"]:
+            return np.zeros((x.size, self.n_modes))             # no axial DOF, or the plane is not modelled
+        nodes = self.node_sets["running_surface"]
+        section = line["planes"][plane]
+        return rail_line.element_rows(x, self.coordinates[nodes, 0], self.shapes[nodes, component],
+                                      self.arrays[f"line_rotation_{plane}"], section["bending_stiffness_N_m2"],
+                                      section["shear_stiffness_N"], periodic=line["ends"] == "periodic")
+
+    def residual_at(self, x_m):
+        """Residual flexibility of the discarded modes under a vertical unit load on the running surface at
+        any positions x (the contact's own compliance, exact), (n_x,), m/N.
+
+        Waveguide: sum_j t_j sin^2(k_j x + phi_j) over the rail's axial orders; beam: N(xi)^T C_e N(xi)
+        with the element's residual compliance block plus the clamped-element compliance of a load
+        inside the element (`cvts_mbs.modal.rail_line.element_residual`). At the positions of
+        ``metadata["residual_flexibility"]`` that are nodes (beam) or at any of them (waveguide) it is the
+        diagonal of that matrix (whose beam loads between nodes are spline-weighted, see
+        `cvts_mbs.modal.beam.beam_rail_basis`). Needs a basis built with ``residual_positions_m``.
+        """
+        from . import rail_line
+
+        line = self._rail_line()
+        if not line.get("residual"):
+            raise InputError("residual_positions_m: the basis was built without a residual flexibility "
+                             "(give residual_positions_m to its builder)")
+        if line["kind"] == "sine":
+            return rail_line.sine_residual(x_m, self.arrays["line_residual_wavenumbers_rad_m"],
+                                           self.arrays["line_residual_phases_rad"],
+                                           self.arrays["line_residual_terms_m_N"])
+        nodes = self.node_sets["running_surface"]
+        section = line["planes"]["vertical"]
+        return rail_line.element_residual(x_m, self.coordinates[nodes, 0],
+                                          self.arrays["line_residual_element_blocks_m_N"],
+                                          section["bending_stiffness_N_m2"], section["shear_stiffness_N"],
+                                          periodic=line["ends"] == "periodic")
+
+    def _rail_line(self):
+        line = self.metadata.get("rail_line")
+        if line is None:
+            raise InputError("basis: no rail line stored (a rail basis of this version has one; rebuild it)")
+        return line
+
     def save(self, path):
         """Write the basis to one HDF5 file (atomically)."""
         import h5py
 
         with atomic_path(path) as tmp:
             with h5py.File(tmp, "w") as f:
-                f.attrs["format"] = "cvts-mbs modal basis 1"
+                f.attrs["format"] = BASIS_FORMAT
                 f.attrs["metadata"] = json.dumps(self.metadata, sort_keys=True, default=str)
                 f.create_dataset("frequencies_hz", data=self.frequencies_hz).attrs["unit"] = "Hz"
                 f.create_dataset("shapes", data=self.shapes, compression="gzip").attrs["unit"] = "m/sqrt(kg)"
@@ -131,6 +223,9 @@ class ModalBasis:
                 group = f.create_group("node_sets")
                 for name, index in self.node_sets.items():
                     group.create_dataset(name, data=index)
+                arrays = f.create_group("arrays")
+                for name, value in self.arrays.items():
+                    arrays.create_dataset(name, data=value, compression="gzip" if value.size > 1000 else None)
 
     @classmethod
     def load(cls, path):
@@ -149,6 +244,7 @@ class ModalBasis:
                     node_sets={k: v[()] for k, v in f["node_sets"].items()},
                     mode_classes=[c.decode() for c in f["mode_classes"][()]],
                     metadata=json.loads(f.attrs["metadata"]),
+                    arrays={k: v[()] for k, v in f["arrays"].items()} if "arrays" in f else {},
                 )
         except (OSError, KeyError) as exc:
             raise InputError(f"modal basis file: unreadable {path}: {exc}") from None

@@ -423,19 +423,54 @@ def _residual_flexibility(model, modes, omega2, positions_m):
 
     Returns (positions (n_c,), R (n_c, n_c)), m and m/N.
     """
-    free, factor = _vertical_static_setup(model, "residual_positions_m")
+    setup = _vertical_static_setup(model, "residual_positions_m")
     length = float(model.node_x_m[-1])
     positions = np.atleast_1d(checks.as_finite_array("residual_positions_m", positions_m)).astype(float)
     if positions.ndim != 1 or np.any(positions < 0) or np.any(positions > length):
         raise InputError(f"residual_positions_m: must lie in [0, {length:g}] m, got {positions_m!r}")
     load = np.zeros((model.stiffness.shape[0], positions.size))
     load[model.dofs["vertical"]["displacement"]] = running_surface_load(model.node_x_m, positions).T
-    held = np.setdiff1d(np.arange(load.shape[0]), free)
-    load[held] = 0.0                                            # held DOFs: no work
+    projected, static = _residual_static(model, modes, omega2, load, setup)
+    residual = projected.T @ static
+    return positions, (residual + residual.T) / 2
+
+
+def _residual_static(model, modes, omega2, load, setup):
+    """The loads without the part the basis carries, f = (I - K Phi Omega^-2 Phi^T) L on the free
+    DOFs, and K^-1 f (see `_residual_flexibility`): f^T K^-1 f is the residual compliance of L.
+
+    ``load`` (n_dof, n_l) over all DOFs (held DOFs do no work: their rows are dropped); ``setup`` the
+    (free DOFs, LU factors) of `_vertical_static_setup`. Returns two (n_free, n_l) arrays.
+    """
+    free, factor = setup
     carried = model.stiffness @ modes / omega2[None, :]         # K Phi Omega^-2 (held rows unused)
     projected = (load - carried @ (modes.T @ load))[free]
-    residual = projected.T @ factor.solve(projected)
-    return positions, (residual + residual.T) / 2
+    return projected, factor.solve(projected)
+
+
+def _residual_element_blocks(model, modes, omega2, batch=256):
+    """Residual compliance blocks C_e (n_elements, 4, 4) of the vertical plane on each element's DOFs
+    (w_a, psi_a, w_b, psi_b), m/N, 1/N, rad/(N m): the diagonal blocks of K^-1 - Phi Omega^-2 Phi^T
+    (held DOFs: zero rows and columns). With the element's consistent load N_w(xi) of a unit vertical
+    force at xi, R(x) = N_w^T C_e N_w is the residual flexibility at any x, exact for the FE model
+    (`cvts_mbs.modal.rail_line.element_residual`); at a node it is `_residual_flexibility`'s diagonal.
+    One static solve per DOF of the plane; the blocks are taken ``batch`` elements at a time.
+    """
+    plane = model.dofs["vertical"]
+    nodal = np.stack([plane["displacement"], plane["rotation"]], axis=1)        # (n_nodes, 2)
+    element_dofs = np.concatenate([nodal[:-1], nodal[1:]], axis=1)              # (n_el, 4)
+    load = np.zeros((model.stiffness.shape[0], nodal.size))
+    load[nodal.ravel(), np.arange(nodal.size)] = 1.0
+    projected, static = _residual_static(model, modes, omega2, load,
+                                         _vertical_static_setup(model, "residual_positions_m"))
+    column = np.empty(model.stiffness.shape[0], dtype=np.int64)
+    column[nodal.ravel()] = np.arange(nodal.size)
+    columns = column[element_dofs]
+    blocks = np.empty((columns.shape[0], 4, 4))
+    for start in range(0, columns.shape[0], batch):
+        chosen = columns[start:start + batch]
+        blocks[start:start + batch] = np.einsum("fei,fej->eij", projected[:, chosen], static[:, chosen])
+    return (blocks + blocks.swapaxes(1, 2)) / 2
 
 
 def _pad_load_patterns(pad_rows, shares, tolerance):
@@ -589,7 +624,12 @@ def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=
         = {``node_set``: "running_surface", ``positions_m``: [n_c], ``matrix_m_N``: [[n_c] * n_c],
         ``load``: how L is defined}. With ``pad_residual``: the pad residual vectors follow the
         natural modes (class ``vertical_bending``), ``metadata["pad_residual_vectors"]`` = {``first_mode``:
-        their first index, ``n_vectors``, ``note``}.
+        their first index, ``n_vectors``, ``note``}. The rail line (`ModalBasis.rows_at`,
+        `ModalBasis.residual_at`): ``metadata["rail_line"]`` = {``kind``: "beam", ``length_m``, ``ends``,
+        ``points``, ``planes``: {plane: {``bending_stiffness_N_m2``, ``shear_stiffness_N``}}, ``residual``},
+        ``arrays["line_rotation_<plane>"]`` (n_nodes, n_modes) the nodal rotations psi, and with
+        ``residual_positions_m`` ``arrays["line_residual_element_blocks_m_N"]`` (n_elements, 4, 4)
+        (`_residual_element_blocks`).
     """
     checks.choice("support", support, SUPPORTS)
     model = beam_rail_matrices(profile, length_m, ends, element_size_m, planes)
@@ -657,12 +697,20 @@ def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=
             "note": "modes from first_mode on are not natural modes: static residual attachment vectors of the "
                     "discarded vertical modes for the pad-force patterns, M-orthonormal, Ritz-diagonalised per "
                     "pad-coupling block; their frequencies are Rayleigh quotients"}
-    basis = ModalBasis(frequencies_hz=frequencies_hz(omega2), shapes=np.tile(per_node, (len(points), 1, 1)),
-                       coordinates=coordinates, node_sets=node_sets, mode_classes=classes, metadata=metadata)
+    metadata["rail_line"] = {"kind": "beam", "length_m": length, "ends": ends, "points": list(SECTION_POINTS),
+                             "planes": {plane: dict(zip(("bending_stiffness_N_m2", "shear_stiffness_N"),
+                                                        map(float, _plane_section(section, plane)[:2])))
+                                        for plane in planes},
+                             "residual": residual_positions_m is not None}
+    arrays = {f"line_rotation_{plane}": modes[model.dofs[plane]["rotation"]] for plane in planes}
     if residual_positions_m is not None:
         positions, residual = _residual_flexibility(model, modes, omega2, residual_positions_m)
         metadata["residual_flexibility"] = {
             "node_set": "running_surface", "positions_m": positions.tolist(), "matrix_m_N": residual.tolist(),
             "load": "unit vertical loads with the cubic-spline weights of shapes_along over the beam nodes "
                     "(nodal point loads at nodes)"}
-    return basis
+        arrays["line_residual_element_blocks_m_N"] = _residual_element_blocks(model, modes, omega2)
+    return ModalBasis(frequencies_hz=frequencies_hz(omega2), shapes=np.tile(per_node, (len(points), 1, 1)),
+                      coordinates=coordinates, node_sets=node_sets, mode_classes=classes, metadata=metadata,
+                      arrays=arrays)
+

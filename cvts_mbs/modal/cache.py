@@ -1,7 +1,8 @@
 """On-disk cache of modal bases, keyed by the hash of everything that determines them.
 
 A basis is stored as ``<cache_dir>/<sha256>.h5`` (`ModalBasis.save`, written atomically), the hash
-taken over the builder's name, the package version, the builder's keyword arguments and the contents
+taken over the builder's name, the package version, the basis format (`BASIS_FORMAT`: what a basis
+stores), the builder's keyword arguments and the contents
 of the model files it reads. The default directory is ``$CVTS_MBS_CACHE`` or ``~/.cache/cvts-mbs``.
 """
 
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import InputError
-from .basis import ModalBasis, input_hash
+from .basis import BASIS_FORMAT, ModalBasis, input_hash
 
 #: Environment variable that sets the cache directory.
 CACHE_ENV = "CVTS_MBS_CACHE"
@@ -31,7 +32,7 @@ def cache_key(builder, inputs, depends_on=()):
         except OSError as exc:
             raise InputError(f"model file: unreadable {path}: {exc.strerror}") from None
     return input_hash({"builder": f"{builder.__module__}.{builder.__qualname__}", "version": __version__,
-                       "inputs": inputs, "files": files})
+                       "format": BASIS_FORMAT, "inputs": inputs, "files": files})
 
 
 def cache_file(builder, inputs, cache_dir=None, depends_on=()):

@@ -74,6 +74,7 @@ from ..errors import InputError, SolverError
 from .basis import ModalBasis, input_hash
 from .classify import classify_modes
 from .profiles import SECTION_POINTS
+from .rail_line import sine_residual_matrix
 
 #: Section problems with at most this many unknowns are solved dense (LAPACK), larger ones sparse.
 DENSE_MAX_DOFS = 600
@@ -750,16 +751,34 @@ class WaveguideModes:
         positions = np.atleast_1d(checks.as_finite_array("residual_positions_m", positions_m)).astype(float)
         if positions.ndim != 1 or np.any((positions < 0) | (positions > self.length_m)):
             raise InputError(f"residual_positions_m: must lie in [0, {self.length_m:g}] m")
+        wavenumbers, phases, terms, wavelength, max_order = self.residual_terms(shortest_wavelength_m, near_field,
+                                                                                near_field_hz)
+        return positions, sine_residual_matrix(positions, wavenumbers, phases, terms), wavelength, max_order
+
+    def residual_terms(self, shortest_wavelength_m=None, near_field="exclude", near_field_hz=None):
+        """The residual flexibility as a sum of harmonics: R(x_i, x_j) = sum_j t_j sin(k_j x_i + phi_j)
+        sin(k_j x_j + phi_j) (`residual_flexibility`), exact at any positions (moving contacts).
+
+        Parameters: as `residual_flexibility`.
+
+        Returns
+        -------
+        wavenumbers : (n_terms,) k_j, rad/m
+        phases : (n_terms,) phi_j, rad
+        terms : (n_terms,) t_j, m/N: r_n - r_near,n of each axial order n = 1..N (`residual_by_order`,
+            `structural_residual_by_order`)
+        wavelength : lambda_min used, m
+        max_order : N
+        """
         checks.choice("residual_near_field", near_field, NEAR_FIELD)
         wavelength, max_order = axial_cutoff(self.section, self.length_m, shortest_wavelength_m)
         if near_field == "include":
-            residual = self.residual_by_order(max_order)
+            terms = self.residual_by_order(max_order)
         else:
             f_near = near_field_frequency(self.section, wavelength) if near_field_hz is None else near_field_hz
-            residual = self.structural_residual_by_order(max_order, f_near)
-        sines = np.sin(np.outer(positions, np.arange(1, max_order + 1) * np.pi / self.length_m))
-        matrix = (sines * residual) @ sines.T
-        return positions, (matrix + matrix.T) / 2, wavelength, max_order
+            terms = self.structural_residual_by_order(max_order, f_near)
+        wavenumbers = np.arange(1, max_order + 1) * np.pi / self.length_m
+        return wavenumbers, np.zeros(max_order), terms, wavelength, max_order
 
     def basis(self, output_positions_m=None, pad_positions_m=None, pad_length_m=0.15, support="surface",
               pad_stations=PAD_STATIONS, residual_positions_m=None, residual_shortest_wavelength_m=None,
@@ -809,6 +828,11 @@ class WaveguideModes:
             With ``residual_positions_m``: ``residual_flexibility`` = {``node_set``:
             "running_surface", ``positions_m``, ``matrix_m_N`` (n_c x n_c), ``shortest_wavelength_m``,
             ``max_order``, ``near_field``, ``near_field_hz`` (None with "include"), ``solve_time_s``}.
+            The rail line (`ModalBasis.rows_at`, `ModalBasis.residual_at`, exact at any x):
+            ``metadata["rail_line"]`` = {``kind``: "sine", ``length_m``, ``ends``, ``points`` (the
+            Fig. 8a points), ``residual``}; ``arrays``: ``line_wavenumbers_rad_m``, ``line_phases_rad``,
+            ``line_section_shapes`` (5, 3, n_modes) and with ``residual_positions_m`` the harmonic
+            terms of `residual_terms` (``line_residual_*``).
         """
         checks.choice("support", support, SUPPORTS)
         checks.choice("residual_near_field", residual_near_field, NEAR_FIELD)
@@ -855,17 +879,27 @@ class WaveguideModes:
             "shortest_wavelength_m": wavelength, "n_modes_above_max_order": int(self.n_modes - rail.n_modes),
             "solve_time_s": float(self.solve_time_s), "input_hash": input_hash(inputs),
         }
+        metadata["rail_line"] = {"kind": "sine", "length_m": float(self.length_m), "ends": "pinned",
+                                 "points": list(SECTION_POINTS), "residual": residual_positions_m is not None}
+        arrays = {"line_wavenumbers_rad_m": rail.wavenumbers_rad_m, "line_phases_rad": np.zeros(rail.n_modes),
+                  "line_section_shapes": np.concatenate([rail.section_values(name) for name in SECTION_POINTS])}
         if residual_positions_m is not None:
             started = time.perf_counter()
-            positions, matrix, _, _ = rail.residual_flexibility(
-                residual_positions_m, residual_shortest_wavelength_m, residual_near_field, near_field_hz)
+            positions = np.atleast_1d(checks.as_finite_array("residual_positions_m", residual_positions_m))
+            if positions.ndim != 1 or np.any((positions < 0) | (positions > self.length_m)):
+                raise InputError(f"residual_positions_m: must lie in [0, {self.length_m:g}] m")
+            wavenumbers, phases, terms, _, _ = rail.residual_terms(residual_shortest_wavelength_m, residual_near_field,
+                                                                   near_field_hz)
+            matrix = sine_residual_matrix(positions, wavenumbers, phases, terms)
+            arrays.update({"line_residual_wavenumbers_rad_m": wavenumbers, "line_residual_phases_rad": phases,
+                           "line_residual_terms_m_N": terms})
             metadata["residual_flexibility"] = {
                 "node_set": "running_surface", "positions_m": positions.tolist(), "matrix_m_N": matrix.tolist(),
                 "shortest_wavelength_m": wavelength, "max_order": max_order, "near_field": residual_near_field,
                 "near_field_hz": near_field_hz, "solve_time_s": time.perf_counter() - started}
         return ModalBasis(frequencies_hz=rail.frequencies_hz, shapes=rail.shapes_at(x_all, points_all),
                           coordinates=np.column_stack([x_all, points_all]), node_sets=sets,
-                          mode_classes=rail.mode_classes, metadata=metadata)
+                          mode_classes=rail.mode_classes, metadata=metadata, arrays=arrays)
 
     def _pad_requests(self, pad_positions_m, pad_length_m, support, pad_stations):
         """{``pad_<k>``: (x (m,), section points (m, 2))} and the layout description."""
