@@ -280,7 +280,7 @@ def test_f_max_returns_all_modes_below_it():
     ({"n_modes": None}, r"n_modes / f_max_hz: give exactly one"),
     ({"f_max_hz": -1.0, "n_modes": None}, r"f_max_hz: must be > 0"),
     ({"profile": "uic99"}, r"rails file: not found: 'uic99'"),
-    ({"ends": "clamped"}, r"ends: must be one of fixed, free, pinned; got 'clamped'"),
+    ({"ends": "clamped"}, r"ends: must be one of fixed, free, pinned, periodic; got 'clamped'"),
     ({"support": "line"}, r"support: must be one of point, surface; got 'line'"),
     ({"planes": ("vertical", "torsion")}, r"planes: must be one of vertical, lateral; got 'torsion'"),
     ({"pad_positions_m": [3.5]}, r"pad_positions_m: must lie in \[0, 3\] m"),

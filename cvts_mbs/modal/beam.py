@@ -39,7 +39,8 @@ _SHIFT_RAD2_S2 = -(2 * np.pi * 1.0) ** 2
 #: A supplied rigid mode's eigenvalue must lie below this fraction of the first elastic one.
 _RIGID_TOLERANCE = 1e-8
 
-END_CONDITIONS = ("fixed", "free", "pinned")
+#: "periodic": a ring rail, the end x = L joined to x = 0 (a closed rail that a vehicle can circle).
+END_CONDITIONS = ("fixed", "free", "pinned", "periodic")
 PLANES = ("vertical", "lateral")
 #: Translation component (0 x, 1 y, 2 z) that the deflection of each bending plane is.
 PLANE_DIRECTION = {"vertical": 2, "lateral": 1}
@@ -268,12 +269,13 @@ class BeamRailMatrices:
     Attributes
     ----------
     stiffness, mass : (n_dof, n_dof) scipy CSR matrices over *all* DOFs (constraints not removed)
-    node_x_m : (n_nodes,) node positions along the rail, m
+    node_x_m : (n_nodes,) node positions along the rail, m (periodic: x = 0 .. L - h; the last element
+        joins the last node to node 0)
     dofs : plane -> {"displacement": (n_nodes,), "rotation": (n_nodes,)} global DOF indices;
         ``displacement`` is u_z (vertical) or u_y (lateral); ``rotation`` is psi (see module doc)
     free_dofs : (n_free,) sorted global DOF indices left free by the end conditions
     section : the `RailSection` the matrices were built from
-    ends : "fixed", "free" or "pinned"
+    ends : "fixed", "free", "pinned" or "periodic"
     """
 
     stiffness: scipy.sparse.csr_matrix
@@ -287,6 +289,17 @@ class BeamRailMatrices:
     @property
     def element_size_m(self):
         return float(self.node_x_m[1] - self.node_x_m[0])
+
+    @property
+    def length_m(self):
+        """Rail length L, m (a ring: its circumference)."""
+        return float(self.node_x_m[-1] + (self.element_size_m if self.ends == "periodic" else 0.0))
+
+    @property
+    def element_nodes(self):
+        """(n_elements, 2) start and end node of each element (a ring: the last element ends at node 0)."""
+        start = np.arange(self.node_x_m.size if self.ends == "periodic" else self.node_x_m.size - 1)
+        return np.column_stack([start, (start + 1) % self.node_x_m.size])
 
 
 def _plane_section(section, plane):
@@ -320,7 +333,8 @@ def beam_rail_matrices(profile="chn60", length_m=3.0, ends="fixed", element_size
     ----------
     profile : rail name in ``models/rails`` or path of a rail file (see `load_rail`)
     length_m : rail length, m
-    ends : "fixed" (clamped: w = psi = 0), "pinned" (w = 0) or "free", both ends alike
+    ends : "fixed" (clamped: w = psi = 0), "pinned" (w = 0) or "free", both ends alike, or "periodic"
+        (a ring: the node at x = L is node 0, so w and psi are continuous around it)
     element_size_m : largest element length, m; the mesh has ``ceil(length / size)`` equal elements
     planes : bending planes to include, subset of ("vertical", "lateral")
 
@@ -332,12 +346,20 @@ def beam_rail_matrices(profile="chn60", length_m=3.0, ends="fixed", element_size
     section = load_rail(profile)
     n_elements = math.ceil(length / size - 1e-9)
     node_x = np.linspace(0.0, length, n_elements + 1)
+    fold = None
+    if ends == "periodic":      # node n_elements (x = L) is node 0: K -> T^T K T, T maps its DOFs onto node 0's
+        fold = scipy.sparse.csr_matrix((np.ones(2 * node_x.size), (np.arange(2 * node_x.size),
+                                        np.r_[np.arange(2 * n_elements), 0, 1])))
+        node_x = node_x[:-1]
     n_nodes = node_x.size
     blocks, dofs, free = [], {}, []
     end_nodes = np.array([0, n_nodes - 1])
-    constrained = {"fixed": (0, 1), "pinned": (0,), "free": ()}[ends]
+    constrained = {"fixed": (0, 1), "pinned": (0,), "free": (), "periodic": ()}[ends]
     for index, plane in enumerate(planes):
-        blocks.append(assemble_planar_beam(node_x, *_plane_section(section, plane)))
+        stiffness, mass = assemble_planar_beam(np.linspace(0.0, length, n_elements + 1), *_plane_section(section, plane))
+        if fold is not None:
+            stiffness, mass = ((fold.T @ matrix @ fold).tocsr() for matrix in (stiffness, mass))
+        blocks.append((stiffness, mass))
         offset = 2 * n_nodes * index
         dofs[plane] = {"displacement": offset + 2 * np.arange(n_nodes), "rotation": offset + 2 * np.arange(n_nodes) + 1}
         fixed = {offset + 2 * node + local for node in end_nodes for local in constrained}
@@ -348,20 +370,24 @@ def beam_rail_matrices(profile="chn60", length_m=3.0, ends="fixed", element_size
                             free_dofs=np.array(sorted(free), dtype=np.int64), section=section, ends=ends)
 
 
-def _pad_node_sets(node_x, pad_positions_m, support, pad_length_m, length):
-    """node index arrays per pad: nearest node (point) or all nodes within the pad length (surface)."""
+def _pad_node_sets(node_x, pad_positions_m, support, pad_length_m, length, periodic=False):
+    """node index arrays per pad: nearest node (point) or all nodes within the pad length (surface).
+    On a ring (``periodic``) distances are taken around it, and a pad may straddle x = 0."""
     positions = np.atleast_1d(checks.as_finite_array("pad_positions_m", pad_positions_m))
     if positions.ndim != 1 or np.any(positions < 0) or np.any(positions > length):
         raise InputError(f"pad_positions_m: must lie in [0, {length:g}] m, got {pad_positions_m!r}")
     half = float(checks.positive("pad_length_m", pad_length_m)) / 2
     sets = {}
     for k, x_pad in enumerate(positions):
+        distance = node_x - x_pad
+        if periodic:
+            distance = np.mod(distance + length / 2, length) - length / 2
         if support == "point":
-            sets[f"pad_{k}"] = np.array([np.argmin(np.abs(node_x - x_pad))])
+            sets[f"pad_{k}"] = np.array([np.argmin(np.abs(distance))])
             continue
-        if x_pad - half < -1e-9 * length or x_pad + half > length * (1 + 1e-9):
+        if not periodic and (x_pad - half < -1e-9 * length or x_pad + half > length * (1 + 1e-9)):
             raise InputError(f"pad_positions_m: pad {k} at {x_pad:g} m extends beyond the rail [0, {length:g}] m")
-        nodes = np.flatnonzero(np.abs(node_x - x_pad) <= half + 1e-9 * length)
+        nodes = np.flatnonzero(np.abs(distance) <= half + 1e-9 * length)
         if nodes.size == 0:
             raise InputError(f"pad_length_m: pad {k} at {x_pad:g} m covers no node (element size "
                              f"{node_x[1] - node_x[0]:g} m > pad length {2 * half:g} m)")
@@ -396,17 +422,39 @@ def running_surface_load(node_x_m, positions_m):
 
 
 def _vertical_static_setup(model, field):
-    """Free DOFs of the vertical plane and the LU factors of its K, for the residual computations.
+    """Free DOFs of the vertical plane and a static solver of its K, for the residual computations.
 
-    ``field`` names the input that asked for them (free ends leave K singular: no static solve).
+    ``field`` names the input that asked for them (free ends leave K singular: no static solve). A ring
+    (periodic) has one zero mode per plane, the rigid translation r: its loads, stripped of the retained
+    modes (r among them), are orthogonal to r, and the solver returns K^+ f, the solution with
+    r^T M x = 0, from the bordered system [[K, M r], [(M r)^T, 0]] (`_BorderedSolver`).
     """
     if model.ends == "free":
-        raise InputError(f"{field}: needs ends 'pinned' or 'fixed' (free ends leave K singular)")
+        raise InputError(f"{field}: needs ends 'pinned', 'fixed' or 'periodic' (free ends leave K singular)")
     if "vertical" not in model.dofs:
         raise InputError(f"{field}: needs the vertical plane in planes")
     plane = model.dofs["vertical"]
     free = np.intersect1d(model.free_dofs, np.concatenate(list(plane.values())))
-    return free, scipy.sparse.linalg.splu(model.stiffness[free][:, free].tocsc())
+    stiffness = model.stiffness[free][:, free]
+    if model.ends != "periodic":
+        return free, scipy.sparse.linalg.splu(stiffness.tocsc())
+    translation = np.isin(free, plane["displacement"]).astype(float)
+    return free, _BorderedSolver(stiffness, model.mass[free][:, free] @ translation)
+
+
+class _BorderedSolver:
+    """x = K^+ f for loads f with r^T f = 0, r spanning the null space of K (``border`` = M r up to scale):
+    the bordered system [[K, M r], [(M r)^T, 0]] [x, lambda] = [f, 0] (lambda = 0 for such f)."""
+
+    def __init__(self, stiffness, border):
+        column = scipy.sparse.csc_matrix(border[:, None])
+        system = scipy.sparse.bmat([[stiffness, column], [column.T, None]], format="csc")
+        self._factor = scipy.sparse.linalg.splu(system)
+
+    def solve(self, load):
+        load = np.asarray(load, dtype=float)
+        padded = np.concatenate([load, np.zeros((1,) + load.shape[1:])], axis=0)
+        return self._factor.solve(padded)[:-1]
 
 
 def _residual_flexibility(model, modes, omega2, positions_m):
@@ -443,7 +491,11 @@ def _residual_static(model, modes, omega2, load, setup):
     (free DOFs, LU factors) of `_vertical_static_setup`. Returns two (n_free, n_l) arrays.
     """
     free, factor = setup
-    carried = model.stiffness @ modes / omega2[None, :]         # K Phi Omega^-2 (held rows unused)
+    # K Phi Omega^-2 (held rows unused); a rigid mode (omega = 0, K phi = 0) carries M phi, as a natural
+    # mode's K phi / omega^2 = M phi
+    rigid = omega2 == 0
+    carried = model.stiffness @ modes / np.where(rigid, 1.0, omega2)[None, :]
+    carried[:, rigid] = model.mass @ modes[:, rigid]
     projected = (load - carried @ (modes.T @ load))[free]
     return projected, factor.solve(projected)
 
@@ -458,7 +510,7 @@ def _residual_element_blocks(model, modes, omega2, batch=256):
     """
     plane = model.dofs["vertical"]
     nodal = np.stack([plane["displacement"], plane["rotation"]], axis=1)        # (n_nodes, 2)
-    element_dofs = np.concatenate([nodal[:-1], nodal[1:]], axis=1)              # (n_el, 4)
+    element_dofs = nodal[model.element_nodes].reshape(-1, 4)                    # (n_el, 4)
     load = np.zeros((model.stiffness.shape[0], nodal.size))
     load[nodal.ravel(), np.arange(nodal.size)] = 1.0
     projected, static = _residual_static(model, modes, omega2, load,
@@ -515,7 +567,7 @@ def _pad_residual_vectors(model, modes, pad_sets, tolerance=1e-8):
 
     Parameters
     ----------
-    model : `BeamRailMatrices` with pinned or fixed ends and the vertical plane
+    model : `BeamRailMatrices` with pinned, fixed or periodic ends and the vertical plane
     modes : (n_dof, m) retained natural modes over all DOFs, mass-normalised
     pad_sets : pad name -> beam node indices
     tolerance : relative rank tolerance of the load patterns and the Ritz step, and the relative size
@@ -572,6 +624,26 @@ def _pad_residual_vectors(model, modes, pad_sets, tolerance=1e-8):
     return omega2[order], full
 
 
+def _ring_pairs_in_phase(omega2, modes, tolerance=1e-8):
+    """Rotate each degenerate pair of ring modes (DOFs (w, psi) per node, node 0 at x = 0) to the sine and
+    cosine phases: the FE ring is circulant, so a pair spans w = cos(k x_j + phi); the rotation makes the
+    first w(0) = 0 (w ~ sin k x) and the second the cosine. Pads placed symmetrically about x = 0 then
+    couple the sine and the cosine modes in separate blocks. Pairs: consecutive omega^2 within
+    ``tolerance`` (relative). Each mode's largest entry is made positive again."""
+    modes = modes.copy()
+    j = 0
+    while j < omega2.size - 1:
+        if omega2[j] > 0 and abs(omega2[j + 1] - omega2[j]) <= tolerance * omega2[j]:
+            angle = math.atan2(modes[0, j], modes[0, j + 1])       # cos(a) m_j - sin(a) m_j+1 has w(0) = 0
+            first, second = modes[:, j].copy(), modes[:, j + 1].copy()
+            modes[:, j] = math.cos(angle) * first - math.sin(angle) * second
+            modes[:, j + 1] = math.sin(angle) * first + math.cos(angle) * second
+            j += 2
+        else:
+            j += 1
+    return modes * np.sign(modes[np.argmax(np.abs(modes), axis=0), np.arange(modes.shape[1])])
+
+
 def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=0.03, n_modes=None,
                     f_max_hz=None, pad_positions_m=None, support="point", pad_length_m=0.15,
                     planes=("vertical", "lateral"), residual_positions_m=None, pad_residual=False):
@@ -579,14 +651,18 @@ def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=
 
     Parameters
     ----------
-    profile, length_m, ends, element_size_m, planes : see `beam_rail_matrices`
+    profile, length_m, ends, element_size_m, planes : see `beam_rail_matrices`; ``ends="periodic"`` gives the
+        modes of a ring rail of circumference ``length_m`` (harmonics k = 2 pi n / L, each n >= 1 a
+        degenerate pair, in an arbitrary rotation within the pair; one rigid translation per plane, class
+        ``rigid_body``); with pads every L / N the pad coupling G splits into the blocks of the harmonics
+        {n, N - n, N + n, ...} (`rail_blocks`)
     n_modes : number of modes (lowest over both planes), or
     f_max_hz : all modes up to this frequency, Hz
     pad_positions_m : (n_pads,) railpad centres along the rail, m, or None (no pad node sets)
     support : "point" (pad set = the nearest node) or "surface" (all nodes within the pad length)
     pad_length_m : railpad length along the rail for surface support, m
     residual_positions_m : (n_c,) positions along the rail, m, or None (nothing computed)
-        Where to compute the static residual flexibility of the vertical plane (pinned or fixed
+        Where to compute the static residual flexibility of the vertical plane (pinned, fixed or periodic
         ends, vertical plane included):
         ``R = L^T K^-1 L - sum_r phi_r(x_i) phi_r(x_j) / omega_r^2`` (m/N), the static compliance
         of the modes the basis leaves out under vertical unit loads on the running surface, ``L``
@@ -598,7 +674,7 @@ def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=
         residual vectors; ``omega_r^2`` their diagonal stiffness), so R is what that basis misses.
     pad_residual : bool
         Enrich the basis with the static residual of the discarded vertical modes under the pad
-        loads (pinned or fixed ends, vertical plane, ``pad_positions_m`` given): residual attachment
+        loads (pinned, fixed or periodic ends, vertical plane, ``pad_positions_m`` given): residual attachment
         vectors ``K^-1 (I - M Phi Phi^T) F`` for the pad-force patterns ``F`` of the retained modes'
         pad-coupling blocks (for point pads at the bay centres of a pinned rail with P pads one
         pattern ``sin(n0 pi (p + 1/2) / P)`` per class of axial orders ``{n0, 2P - n0, 2P + n0, ...}``),
@@ -633,9 +709,9 @@ def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=
     """
     checks.choice("support", support, SUPPORTS)
     model = beam_rail_matrices(profile, length_m, ends, element_size_m, planes)
-    length = float(model.node_x_m[-1])
+    length = model.length_m
     pad_sets = {} if pad_positions_m is None else _pad_node_sets(model.node_x_m, pad_positions_m, support,
-                                                                 pad_length_m, length)
+                                                                 pad_length_m, length, ends == "periodic")
     n_modes, f_max_hz = check_mode_request(n_modes, f_max_hz, model.free_dofs.size)
     n_nodes = model.node_x_m.size
     if pad_residual not in (True, False):
@@ -644,14 +720,19 @@ def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=
     for plane in planes:
         free = np.intersect1d(model.free_dofs, np.concatenate(list(model.dofs[plane].values())))
         stiffness, mass = model.stiffness[free][:, free], model.mass[free][:, free]
-        # free ends: all DOFs of the plane are free, in node order (w, psi), as rigid_planar_modes wants
-        rigid = rigid_planar_modes(model.node_x_m, mass, centre_m=length / 2) if ends == "free" else None
+        # free ends and a ring: all DOFs of the plane are free, in node order (w, psi), as rigid_planar_modes
+        # wants; a ring has the translation only
+        rigid = None
+        if ends in ("free", "periodic"):
+            rigid = rigid_planar_modes(model.node_x_m, mass, centre_m=length / 2)[:, :2 if ends == "free" else 1]
         request = None if n_modes is None else min(n_modes, free.size)
         omega2, modes = lowest_modes(stiffness, mass, request, f_max_hz, rigid_modes=rigid)
+        if ends == "periodic":
+            modes = _ring_pairs_in_phase(omega2, modes)
         full = np.zeros((model.stiffness.shape[0], omega2.size))
         full[free] = modes
         modes_all.append(full)
-        n_rigid = 0 if rigid is None else min(2, omega2.size)
+        n_rigid = 0 if rigid is None else min(rigid.shape[1], omega2.size)
         omega2_all.append(omega2)
         classes_all += ["rigid_body"] * n_rigid + [f"{plane}_bending"] * (omega2.size - n_rigid)
     order = np.argsort(np.concatenate(omega2_all), kind="stable")[:n_modes]  # n_modes None: all up to f_max

@@ -1,0 +1,144 @@
+"""Ring (periodic) rails: a closed rail of N pad spacings that a vehicle can circle. Frequencies against
+the pinned rail and the closed forms, orthonormality, the pad-coupling blocks, and the ring on pads
+against the exact periodic track (Floquet) solution."""
+
+import numpy as np
+import pytest
+
+from cvts_mbs import InputError
+from cvts_mbs.modal.basis import rail_blocks
+from cvts_mbs.modal.beam import beam_rail_basis, beam_rail_matrices
+from cvts_mbs.track.dynamic_stiffness import PeriodicRail, TimoshenkoBeam, simply_supported_frequency_hz
+
+N_PADS, SPACING = 8, 0.63
+LENGTH = N_PADS * SPACING                   # 5.04 m ring
+PADS = SPACING * np.arange(N_PADS)          # supports at n d, as PeriodicRail has them
+RAIL_LOSS, PAD_STIFFNESS = 0.02, 1e8 * (1 + 0.2j)
+FREQ = np.array([100.0, 300.0, 700.0, 1000.0, 1500.0, 2000.0])
+POINTS = np.array([0.315, 0.0, 0.105, 0.1])  # midspan, on a pad, a node of both meshes, between nodes
+
+
+def all_modes_ring(per_bay, **kwargs):
+    size = SPACING / per_bay
+    n_dof = beam_rail_matrices("chn60", LENGTH, "periodic", size, ["vertical"]).free_dofs.size
+    return beam_rail_basis("chn60", LENGTH, "periodic", size, n_modes=n_dof, planes=["vertical"],
+                           pad_positions_m=PADS, **kwargs)
+
+
+def pad_rows(basis):
+    return basis.shapes[np.concatenate([basis.node_sets[f"pad_{k}"] for k in range(N_PADS)]), 2]
+
+
+def ring_receptance(basis, force_m, response_m):
+    """Modal receptance of the ring on point pads (hysteretic rail loss: K -> K (1 + i eta), as the exact
+    model's E, G), plus the residual flexibility at the driving point if the basis has one, m/N, (n_f, n_x)."""
+    pads = pad_rows(basis)
+    stiffness = np.diag(basis.omega_rad_s**2 * (1 + 1j * RAIL_LOSS)) + PAD_STIFFNESS * pads.T @ pads
+    rows, force = basis.rows_at(response_m), basis.rows_at([force_m])[0]
+    result = np.array([rows @ np.linalg.solve(stiffness - (2 * np.pi * f) ** 2 * np.eye(basis.n_modes), force)
+                       for f in FREQ])
+    if basis.metadata["rail_line"]["residual"]:
+        result += np.where(np.isclose(response_m, force_m), basis.residual_at([force_m])[0], 0.0)
+    return result
+
+
+def exact_ring_receptance(force_m, response_m, images=60):
+    """The ring is the infinite periodic track loaded at x0 + m L for all m (L = N d keeps the support grid):
+    the sum of its Floquet receptances over the images (the 60th is ~1e-6 of the total at 100 Hz)."""
+    periodic = PeriodicRail(TimoshenkoBeam.from_rail("chn60", loss_factor=RAIL_LOSS), FREQ, SPACING, PAD_STIFFNESS)
+    x = np.atleast_1d(response_m)
+    return sum(periodic.receptance(force_m, x - m * LENGTH) for m in range(-images, images + 1))
+
+
+# ------------------------------------------------------------------------------------------------
+# beam ring
+
+
+def test_beam_ring_frequencies_are_the_even_pinned_orders():
+    """A ring of length L carries the harmonics k = 2 pi n / L, each twice (sine and cosine); the pinned
+    rail of the same L carries k = m pi / L once. On the same uniform mesh both FE problems are
+    diagonalised by discrete Fourier transforms, so ring harmonic n is pinned order 2n to round-off; the
+    continuous simply supported span (closed form) agrees to the FE error, ~ (k h)^2 / 100 here."""
+    size = SPACING / 24
+    ring = beam_rail_basis("chn60", LENGTH, "periodic", size, f_max_hz=3000.0, planes=["vertical"])
+    pinned = beam_rail_basis("chn60", LENGTH, "pinned", size, f_max_hz=3000.0, planes=["vertical"])
+    assert ring.frequencies_hz[0] == 0.0 and ring.mode_classes[0] == "rigid_body"
+    pairs = ring.frequencies_hz[1:].reshape(-1, 2)
+    assert np.allclose(pairs[:, 0], pairs[:, 1], rtol=1e-9, atol=0)
+    even = pinned.frequencies_hz[1::2][:len(pairs)]
+    assert len(pairs) == len(pinned.frequencies_hz[1::2]) and np.allclose(pairs[:, 0], even, rtol=1e-9, atol=0)
+    beam = TimoshenkoBeam.from_rail("chn60")
+    closed = [simply_supported_frequency_hz(beam, LENGTH, 2 * n) for n in range(1, len(pairs) + 1)]
+    assert np.allclose(pairs[:, 0], closed, rtol=2e-3, atol=0)
+    assert np.allclose(ring.rows_at([0.2, 1.7]), ring.rows_at([0.2 + LENGTH, 1.7 - 3 * LENGTH]), atol=1e-12)
+
+
+def test_beam_ring_modes_are_orthonormal_sines_and_cosines():
+    size = SPACING / 12
+    model = beam_rail_matrices("chn60", LENGTH, "periodic", size, ["vertical"])
+    ring = beam_rail_basis("chn60", LENGTH, "periodic", size, f_max_hz=3000.0, planes=["vertical"])
+    plane = model.dofs["vertical"]
+    modes = np.zeros((model.stiffness.shape[0], ring.n_modes))
+    modes[plane["displacement"]] = ring.shapes_at("running_surface")
+    modes[plane["rotation"]] = ring.arrays["line_rotation_vertical"]
+    assert np.allclose(modes.T @ model.mass @ modes, np.eye(ring.n_modes), atol=1e-10)
+    assert np.allclose(modes.T @ model.stiffness @ modes, np.diag(ring.omega_rad_s**2),
+                       atol=1e-9 * ring.omega_rad_s.max() ** 2)
+    # each pair in phase with x = 0: the first w ~ sin(k x), the second w ~ cos(k x)
+    x = model.node_x_m
+    for j in range(1, ring.n_modes, 2):
+        k = 2 * np.pi * ((j + 1) // 2) / LENGTH
+        for w, harmonic in ((modes[plane["displacement"], j], np.sin(k * x)),
+                            (modes[plane["displacement"], j + 1], np.cos(k * x))):
+            fitted = (w @ harmonic) / (harmonic @ harmonic) * harmonic
+            assert np.abs(w - fitted).max() < 1e-10 * np.abs(w).max()
+
+
+def test_beam_ring_pad_coupling_splits_into_small_blocks():
+    """N pads every L / N: harmonic n couples only to n' = +-n mod N, and the sine and cosine families of a
+    class separately (pads symmetric about x = 0): blocks of at most ~ 2 f_max-harmonics per class."""
+    ring = beam_rail_basis("chn60", LENGTH, "periodic", SPACING / 24, f_max_hz=5000.0, planes=["vertical"],
+                           pad_positions_m=PADS + SPACING / 2, pad_residual=True)
+    pads = pad_rows(ring)
+    blocks = rail_blocks(pads.T @ pads)
+    assert sum(map(len, blocks)) == ring.n_modes
+    assert len(blocks) >= N_PADS and max(map(len, blocks)) <= 6
+
+
+def test_beam_ring_on_pads_converges_to_the_exact_periodic_track():
+    """All FE modes (no truncation): the only error is the FE discretisation, O(h^2): halving the element
+    size divides it by 4 at the nodes (fitted rate 2 within 0.1), and at 24 elements per bay it stays
+    below 3.5 % to 2 kHz (0.3 % to 700 Hz), between nodes too (there the driving point includes the
+    clamped-element field of `residual_at`, and the rate is not clean: the point's place in its element
+    changes with the mesh)."""
+    errors = []
+    for per_bay in (12, 24):
+        ring = all_modes_ring(per_bay, residual_positions_m=[0.315])
+        modal = np.stack([ring_receptance(ring, x, [x])[:, 0] for x in POINTS], axis=1)
+        exact = np.stack([exact_ring_receptance(x, [x])[:, 0] for x in POINTS], axis=1)
+        errors.append(np.abs(modal / exact - 1))
+    rate = np.log2(errors[0] / errors[1])
+    assert np.all(np.abs(rate[:, :3] - 2) < 0.1)
+    assert errors[1].max() < 0.035 and errors[1][FREQ <= 700].max() < 3e-3
+    transfer = ring_receptance(ring, 0.315, [1.1025, 2.52])
+    assert np.abs(transfer / exact_ring_receptance(0.315, [1.1025, 2.52]) - 1).max() < 0.05
+
+
+def test_truncated_beam_ring_with_residuals_matches_all_modes():
+    """Modes to 10 kHz with the pad residual vectors and the contact residual against all FE modes of the
+    same mesh: truncation error alone, below 0.6 % to 2 kHz at a pad, midspan and between nodes (modes
+    to 5 kHz: 2.5 %)."""
+    full = all_modes_ring(24, residual_positions_m=[0.315])
+    truncated = beam_rail_basis("chn60", LENGTH, "periodic", SPACING / 24, f_max_hz=10000.0, planes=["vertical"],
+                                pad_positions_m=PADS, pad_residual=True, residual_positions_m=[0.315])
+    assert truncated.n_modes < full.n_modes / 4
+    for x in POINTS:
+        ratio = ring_receptance(truncated, x, [x]) / ring_receptance(full, x, [x])
+        assert np.abs(ratio - 1).max() < 6e-3
+
+
+def test_ring_input_errors():
+    with pytest.raises(InputError, match="ends: must be one of"):
+        beam_rail_basis("chn60", LENGTH, "ring", 0.1, n_modes=4)
+    with pytest.raises(InputError, match="pad_positions_m"):
+        beam_rail_basis("chn60", LENGTH, "periodic", 0.1, n_modes=4, pad_positions_m=[LENGTH + 0.1])
