@@ -8,6 +8,7 @@ import pytest
 from cvts_mbs import InputError
 from cvts_mbs.modal.basis import rail_blocks
 from cvts_mbs.modal.beam import beam_rail_basis, beam_rail_matrices
+from cvts_mbs.modal.waveguide import dispersion, waveguide_modes, waveguide_rail_basis, waveguide_section_matrices
 from cvts_mbs.track.dynamic_stiffness import PeriodicRail, TimoshenkoBeam, simply_supported_frequency_hz
 
 N_PADS, SPACING = 8, 0.63
@@ -142,3 +143,73 @@ def test_ring_input_errors():
         beam_rail_basis("chn60", LENGTH, "ring", 0.1, n_modes=4)
     with pytest.raises(InputError, match="pad_positions_m"):
         beam_rail_basis("chn60", LENGTH, "periodic", 0.1, n_modes=4, pad_positions_m=[LENGTH + 0.1])
+
+
+# ------------------------------------------------------------------------------------------------
+# waveguide ring
+
+
+@pytest.fixture(scope="module")
+def section():
+    return waveguide_section_matrices("chn60", 0.02, half=True)
+
+
+@pytest.fixture(scope="module")
+def waveguide_ring(section):
+    return waveguide_modes(section, LENGTH, 3000.0, ends="periodic")
+
+
+def test_waveguide_ring_orders_are_the_dispersion_and_the_even_pinned_orders(section, waveguide_ring):
+    """Ring order n: the free waves of the infinite rail at k = 2 pi n / L (`dispersion`, the same section
+    problem), twice (phases 0 and pi / 2); the pinned rail of the same L has them at its order 2 n."""
+    pinned = waveguide_modes(section, LENGTH, 3000.0)
+    ring = waveguide_ring
+    for n in range(1, ring.orders.max() + 1):
+        sine = np.sort(ring.frequencies_hz[(ring.orders == n) & (ring.phases_rad == 0.0)])
+        cosine = np.sort(ring.frequencies_hz[(ring.orders == n) & np.isclose(ring.phases_rad, np.pi / 2)])
+        assert np.array_equal(sine, cosine)
+        assert np.allclose(sine, np.sort(pinned.frequencies_hz[pinned.orders == 2 * n]), rtol=1e-10, atol=0)
+        waves = dispersion(section, [2 * np.pi * n / LENGTH], n_branches=sine.size)[0]
+        assert np.allclose(sine, waves, rtol=1e-8, atol=0)
+    assert sum(ring.orders == 0) > 0 and ring.frequencies_hz[0] == 0.0 and ring.mode_classes[0] == "rigid_body"
+
+
+def test_waveguide_ring_modes_are_mass_orthonormal_over_the_ring(section, waveguide_ring):
+    """3D mass Gram over the ring by the trapezoid rule in x (exact for the trigonometric products up to
+    twice the highest k): the identity; the rigid vertical translation is 1 / sqrt(m L) everywhere."""
+    ring = waveguide_ring
+    n_x = 4 * ring.orders.max() + 4
+    x = np.arange(n_x) * LENGTH / n_x
+    factors = ring.axial_factors(x)                                        # (n_x, 2, n_modes)
+    fields = np.repeat(ring.section_shapes[None], n_x, axis=0)
+    fields[:, :, 0] *= factors[:, None, 0]
+    fields[:, :, 1:] *= factors[:, None, 1:, :]
+    flat = fields.reshape(n_x, -1, ring.n_modes)
+    gram = sum(flat[i].T @ (section.mass @ flat[i]) for i in range(n_x)) * (LENGTH / n_x) * 2   # half section
+    assert np.allclose(gram, np.eye(ring.n_modes), atol=1e-10)
+    mass_per_length = section.metadata["area_m2"] * section.density_kg_m3
+    translation = ring.shapes_at(np.linspace(-1.0, 7.0, 5), "railhead")[:, 2, 0]
+    assert np.allclose(translation, 1 / np.sqrt(mass_per_length * LENGTH), rtol=1e-10)
+
+
+def test_waveguide_ring_basis_blocks_rows_and_uniform_residual(section):
+    """Surface pads every d (one straddling x = 0): G in small blocks; rows periodic in x; the residual
+    flexibility is the same everywhere (translation invariance of the ring, sin^2 + cos^2 = 1), and its
+    orders n >= 1 are the pinned rail's even orders 2n."""
+    near_field_hz = 8000.0
+    basis = waveguide_rail_basis(section, length_m=LENGTH, f_max_hz=4000.0, ends="periodic", pad_positions_m=PADS,
+                                 residual_positions_m=[0.0, 0.315], residual_near_field_hz=near_field_hz)
+    pads = basis.shapes[np.concatenate([basis.node_sets[f"pad_{k}"] for k in range(N_PADS)]), 2]
+    blocks = rail_blocks(pads.T @ pads)
+    assert len(blocks) >= N_PADS and max(map(len, blocks)) <= 4
+    assert np.allclose(basis.rows_at([0.2, 1.7]), basis.rows_at([0.2 + LENGTH, 1.7 - 3 * LENGTH]), atol=1e-12)
+    residual = basis.residual_at([0.0, 0.1, 0.315, 3.3, 11.0])
+    assert np.allclose(residual, residual[0], rtol=1e-12) and residual[0] > 0
+    ring = waveguide_modes(section, LENGTH, 4000.0, ends="periodic", max_order=basis.metadata["max_order"])
+    pinned = waveguide_modes(section, LENGTH, 4000.0, max_order=2 * basis.metadata["max_order"])
+    ring_terms = ring.structural_residual_by_order(basis.metadata["max_order"], near_field_hz)
+    pinned_terms = pinned.structural_residual_by_order(2 * basis.metadata["max_order"], near_field_hz)
+    assert np.allclose(ring_terms[1:], pinned_terms[1::2], rtol=1e-8, atol=0)
+    assert np.isclose(residual[0], ring_terms.sum(), rtol=1e-12)          # t_0 + sum_n t_n (sin^2 + cos^2)
+    with pytest.raises(InputError, match="residual_near_field: 'include' needs ends 'pinned'"):
+        ring.residual_flexibility([0.5], near_field="include")

@@ -91,6 +91,9 @@ _ORDER_LIMIT = 100_000
 
 SUPPORTS = ("surface", "point")
 
+#: End conditions of the waveguide rail: shear diaphragms, or a ring (closed rail, `waveguide_modes`).
+WAVEGUIDE_ENDS = ("pinned", "periodic")
+
 #: Treatments of the section near field in the residual flexibility (`WaveguideModes.residual_flexibility`).
 NEAR_FIELD = ("exclude", "include")
 
@@ -165,13 +168,18 @@ class SectionMatrices:
         """(n_nodes, 3) DOF indices of (U_x, U_y, U_z) per node."""
         return 3 * np.arange(self.n_nodes)[:, None] + np.arange(3)
 
-    def order_problem(self, wavenumber_rad_m, axial_only=False):
+    def order_problem(self, wavenumber_rad_m, axial_only=False, transverse_only=False):
         """K(k) = K0 + k K1 + k^2 K2 and M on the active DOFs, and those DOFs.
 
         ``axial_only`` keeps only U_x: the n = 0 problem of the pinned rail (u_y, u_z ~ sin 0 = 0).
+        ``transverse_only`` keeps only U_y, U_z: the n = 0 cosine family of a ring (u_x ~ -sin 0 = 0).
         Returns (stiffness, mass) as CSC matrices (n_active, n_active) and the (n_active,) DOFs.
         """
-        dofs = self.node_dofs[:, 0] if axial_only else self.free_dofs
+        dofs = self.free_dofs
+        if axial_only:
+            dofs = self.node_dofs[:, 0]
+        elif transverse_only:
+            dofs = dofs[dofs % 3 != 0]
         k0, k1, k2 = (matrix[dofs][:, dofs] for matrix in self.stiffness)
         k = float(wavenumber_rad_m)
         return (k0 + k * k1 + k * k * k2).tocsc(), self.mass[dofs][:, dofs].tocsc(), dofs
@@ -409,8 +417,9 @@ def count_below(stiffness, mass, eigenvalue_max):
     return int(np.count_nonzero(factor.U.diagonal() < 0))
 
 
-def axial_cutoff(section, length_m, shortest_wavelength_m=None):
-    """The rail/contact split along x (module docstring): lambda_min and N = floor(2 L / lambda_min).
+def axial_cutoff(section, length_m, shortest_wavelength_m=None, ends="pinned"):
+    """The rail/contact split along x (module docstring): lambda_min and N = floor(2 L / lambda_min)
+    (a ring, k = 2 pi n / L: N = floor(L / lambda_min)), the orders with k <= 2 pi / lambda_min.
 
     Parameters
     ----------
@@ -418,6 +427,7 @@ def axial_cutoff(section, length_m, shortest_wavelength_m=None):
     length_m : float, rail length L, m
     shortest_wavelength_m : float or None
         lambda_min, m; None: the rail height (the section's z extent).
+    ends : "pinned" or "periodic"
 
     Returns
     -------
@@ -426,10 +436,11 @@ def axial_cutoff(section, length_m, shortest_wavelength_m=None):
     """
     wavelength = (float(np.ptp(section.coordinates[:, 1])) if shortest_wavelength_m is None
                   else float(checks.positive("residual_shortest_wavelength_m", shortest_wavelength_m)))
-    max_order = int(np.floor(2 * float(length_m) / wavelength + 1e-9))
+    per_length = 1 if ends == "periodic" else 2
+    max_order = int(np.floor(per_length * float(length_m) / wavelength + 1e-9))
     if max_order < 1:
-        raise InputError(f"residual_shortest_wavelength_m: must be at most 2 L = {2 * length_m:g} m, "
-                         f"got {wavelength:g}")
+        raise InputError(f"residual_shortest_wavelength_m: must be at most {per_length} L = "
+                         f"{per_length * length_m:g} m, got {wavelength:g}")
     return wavelength, max_order
 
 
@@ -508,11 +519,13 @@ def free_waves(section, wavenumber_rad_m, f_max_hz):
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class WaveguideModes:
-    """Modes of a pinned (shear-diaphragm) prismatic rail: section shapes times sin/cos(k x).
+    """Modes of a pinned (shear-diaphragm) or ring prismatic rail: section shapes times sin/cos(k x + phi).
 
-    Mode m at (x, y, z): (u_x, u_y, u_z) = (U_x cos(k_m x), U_y sin(k_m x), U_z sin(k_m x)) with
-    U = ``section_shapes[:, :, m]`` interpolated at (y, z), k_m = ``orders[m]`` pi / L; M-orthonormal
-    over the whole rail (both halves when the section is half).
+    Mode m at (x, y, z): (u_x, u_y, u_z) = (U_x cos(k_m x + phi_m), U_y sin(k_m x + phi_m),
+    U_z sin(k_m x + phi_m)) with U = ``section_shapes[:, :, m]`` interpolated at (y, z),
+    k_m = ``orders[m]`` pi / L (pinned) or 2 pi ``orders[m]`` / L (ring), phi_m = ``phases_rad[m]``
+    (pinned: 0; ring: 0 or pi / 2); M-orthonormal over the whole rail (both halves when the section is
+    half).
 
     Attributes
     ----------
@@ -526,6 +539,8 @@ class WaveguideModes:
     include_rigid_axial : bool, whether the 0 Hz axial translation is included
     solve_time_s : wall time of the eigen solutions, s
     max_order : int or None, the highest axial order solved (None: every order with a mode below f_max)
+    ends : "pinned" or "periodic" (a ring of circumference L)
+    phases_rad : (n_modes,) phi_m, rad, or None (all 0)
     """
 
     section: SectionMatrices
@@ -538,15 +553,25 @@ class WaveguideModes:
     include_rigid_axial: bool
     solve_time_s: float
     max_order: object = None
+    ends: str = "pinned"
+    phases_rad: object = None
+
+    def __post_init__(self):
+        if self.phases_rad is None:
+            object.__setattr__(self, "phases_rad", np.zeros(self.orders.size))
 
     @property
     def n_modes(self):
         return self.frequencies_hz.size
 
     @property
+    def periodic(self):
+        return self.ends == "periodic"
+
+    @property
     def wavenumbers_rad_m(self):
-        """(n_modes,) k_m = n_m pi / L, rad/m."""
-        return self.orders * np.pi / self.length_m
+        """(n_modes,) k_m = n_m pi / L (pinned) or 2 pi n_m / L (ring), rad/m."""
+        return self.orders * (2 if self.periodic else 1) * np.pi / self.length_m
 
     def section_values(self, points):
         """Section amplitudes at section points, (n_points, 3, n_modes), m/sqrt(kg).
@@ -565,11 +590,12 @@ class WaveguideModes:
         return values
 
     def axial_factors(self, x_m):
-        """(cos(k x), sin(k x)) of every mode, (n_x, 2, n_modes): factors of (U_x) and (U_y, U_z)."""
+        """(cos(k x + phi), sin(k x + phi)) of every mode, (n_x, 2, n_modes): factors of (U_x) and (U_y, U_z).
+        A ring takes any x (periodic)."""
         x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
-        if np.any((x < 0) | (x > self.length_m)):
+        if not self.periodic and np.any((x < 0) | (x > self.length_m)):
             raise InputError(f"x_m: must lie in [0, {self.length_m:g}] m (the rail)")
-        phase = x[:, None] * self.wavenumbers_rad_m[None, :]
+        phase = x[:, None] * self.wavenumbers_rad_m[None, :] + self.phases_rad[None, :]
         return np.stack([np.cos(phase), np.sin(phase)], axis=1)
 
     def shapes_at(self, x_m, points):
@@ -601,7 +627,7 @@ class WaveguideModes:
         kept = self.orders <= max_order
         return dataclasses.replace(
             self, orders=self.orders[kept], frequencies_hz=self.frequencies_hz[kept],
-            section_shapes=self.section_shapes[..., kept],
+            section_shapes=self.section_shapes[..., kept], phases_rad=self.phases_rad[kept],
             mode_classes=[c for c, k in zip(self.mode_classes, kept) if k],
             max_order=max_order if self.max_order is None else min(max_order, self.max_order))
 
@@ -638,6 +664,9 @@ class WaveguideModes:
         -------
         (max_order,) r_n, m/N, for n = 1..max_order
         """
+        if self.periodic:
+            raise InputError("residual_near_field: 'include' needs ends 'pinned' (a ring's n = 0 problem has "
+                             "rigid motions); use 'exclude'")
         max_order = int(checks.positive("max_order", max_order))
         dof = self._load_dof(point)
         scale = (1.0 if self.section.half else 2.0) / self.length_m
@@ -666,6 +695,9 @@ class WaveguideModes:
         below f_near are solved (`waveguide_modes`); the lowest ones of each order must be the retained
         ones (same frequencies within 1e-6: the retained set of every order is complete below f_max).
 
+        A ring: orders 0..max_order, each from its cosine family (phase pi / 2; the sine family of n >= 1
+        has the same section modes and the same sum), so that R(x) = t_0 + sum_n t_n (cos^2 + sin^2).
+
         Parameters
         ----------
         max_order : int, highest axial order n (>= 1)
@@ -674,30 +706,36 @@ class WaveguideModes:
 
         Returns
         -------
-        (max_order,) r_n - r_near,n, m/N (>= 0 for f_near > f_max)
+        (max_order,) r_n - r_near,n for n = 1..max_order, m/N (>= 0 for f_near > f_max); a ring:
+        (max_order + 1,) for n = 0..max_order
         """
         max_order = int(checks.positive("max_order", max_order))
         f_near = float(checks.positive("residual_near_field_hz", near_field_hz))
         dof = self._load_dof(point)
         node, component = divmod(dof, 3)
+        first = 0 if self.periodic else 1
+
+        def family(modes):
+            """One rail mode per section mode: a ring's cosine family, all modes of a pinned rail."""
+            return np.isclose(modes.phases_rad, np.pi / 2) if self.periodic else np.ones(modes.n_modes, bool)
 
         def static_terms(modes, selected):
-            """(max_order,) sum of U_z(e)^2 / omega^2 over the selected modes, per order 1..max_order."""
+            """Sum of U_z(e)^2 / omega^2 over the selected modes, per order first..max_order."""
             omega2 = (2 * np.pi * modes.frequencies_hz[selected]) ** 2
             terms = modes.section_shapes[node, component, selected] ** 2 / omega2
-            return np.bincount(modes.orders[selected], weights=terms, minlength=max_order + 1)[1:max_order + 1]
+            return np.bincount(modes.orders[selected], weights=terms, minlength=max_order + 1)[first:max_order + 1]
 
-        in_range = (self.orders >= 1) & (self.orders <= max_order)
+        in_range = (self.orders >= first) & (self.orders <= max_order) & family(self)
         if f_near <= self.f_max_hz:
             return -static_terms(self, in_range & (self.frequencies_hz > f_near))
-        near = waveguide_modes(self.section, self.length_m, f_near, max_order=max_order)
+        near = waveguide_modes(self.section, self.length_m, f_near, max_order=max_order, ends=self.ends)
         # the modes of the near-field solve that are not in the basis (matched by frequency, so that a mode
         # one ARPACK run missed below f_max counts as discarded rather than breaking the match)
         added = np.zeros(near.n_modes, dtype=bool)
-        for n in range(1, max_order + 1):
-            found = np.flatnonzero(near.orders == n)
+        for n in range(first, max_order + 1):
+            found = np.flatnonzero((near.orders == n) & family(near))
             unmatched = np.ones(found.size, dtype=bool)
-            for frequency in self.frequencies_hz[self.orders == n]:
+            for frequency in self.frequencies_hz[(self.orders == n) & family(self)]:
                 gap = np.where(unmatched, np.abs(near.frequencies_hz[found] ** 2 - frequency**2), np.inf)
                 j = int(np.argmin(gap)) if found.size else 0
                 # shift-invert ARPACK resolves lambda to ~tol |lambda - shift|, shift = -1e-3 lambda_max
@@ -771,14 +809,20 @@ class WaveguideModes:
         max_order : N
         """
         checks.choice("residual_near_field", near_field, NEAR_FIELD)
-        wavelength, max_order = axial_cutoff(self.section, self.length_m, shortest_wavelength_m)
+        wavelength, max_order = axial_cutoff(self.section, self.length_m, shortest_wavelength_m, self.ends)
         if near_field == "include":
             terms = self.residual_by_order(max_order)
         else:
             f_near = near_field_frequency(self.section, wavelength) if near_field_hz is None else near_field_hz
             terms = self.structural_residual_by_order(max_order, f_near)
-        wavenumbers = np.arange(1, max_order + 1) * np.pi / self.length_m
-        return wavenumbers, np.zeros(max_order), terms, wavelength, max_order
+        if not self.periodic:
+            return (np.arange(1, max_order + 1) * np.pi / self.length_m, np.zeros(max_order), terms, wavelength,
+                    max_order)
+        # a ring: order 0 in the cosine family only, orders n >= 1 in both (sin^2 + cos^2 = 1: R is uniform)
+        orders = np.concatenate([[0], np.repeat(np.arange(1, max_order + 1), 2)])
+        phases = np.concatenate([[np.pi / 2], np.tile([0.0, np.pi / 2], max_order)])
+        return (2 * np.pi * orders / self.length_m, phases, np.concatenate([terms[:1], np.repeat(terms[1:], 2)]),
+                wavelength, max_order)
 
     def basis(self, output_positions_m=None, pad_positions_m=None, pad_length_m=0.15, support="surface",
               pad_stations=PAD_STATIONS, residual_positions_m=None, residual_shortest_wavelength_m=None,
@@ -836,7 +880,7 @@ class WaveguideModes:
         """
         checks.choice("support", support, SUPPORTS)
         checks.choice("residual_near_field", residual_near_field, NEAR_FIELD)
-        wavelength, max_order = axial_cutoff(self.section, self.length_m, residual_shortest_wavelength_m)
+        wavelength, max_order = axial_cutoff(self.section, self.length_m, residual_shortest_wavelength_m, self.ends)
         near_field_hz = None
         if residual_positions_m is not None and residual_near_field == "exclude":
             near_field_hz = float(near_field_frequency(self.section, wavelength) if residual_near_field_hz is None
@@ -860,7 +904,8 @@ class WaveguideModes:
         x_all = np.concatenate([x for x, _ in requests.values()])
         points_all = np.concatenate([p for _, p in requests.values()])
         orders = [int(n) for n in rail.orders]
-        inputs = {"section": self.section.metadata, "length_m": float(self.length_m), "max_order": max_order,
+        inputs = {"section": self.section.metadata, "length_m": float(self.length_m), "ends": self.ends,
+                  "max_order": max_order,
                   "f_max_hz": float(self.f_max_hz), "include_rigid_axial": bool(self.include_rigid_axial),
                   "material": {"youngs_modulus_Pa": self.section.youngs_modulus_Pa,
                                "poisson_ratio": self.section.poisson_ratio,
@@ -872,16 +917,16 @@ class WaveguideModes:
                                                      else float(residual_shortest_wavelength_m)),
                   "residual_near_field": residual_near_field, "residual_near_field_hz": near_field_hz}
         metadata = {
-            **inputs, "body": "rail", "model": "waveguide", "ends": "pinned", "half": self.section.half,
+            **inputs, "body": "rail", "model": "waveguide", "half": self.section.half,
             "profile": self.section.metadata.get("profile"),
             "section_size_m": self.section.metadata.get("section_size_m"),
             "n_modes": int(rail.n_modes), "orders_used": sorted(set(orders)), "axial_orders": orders,
             "shortest_wavelength_m": wavelength, "n_modes_above_max_order": int(self.n_modes - rail.n_modes),
             "solve_time_s": float(self.solve_time_s), "input_hash": input_hash(inputs),
         }
-        metadata["rail_line"] = {"kind": "sine", "length_m": float(self.length_m), "ends": "pinned",
+        metadata["rail_line"] = {"kind": "sine", "length_m": float(self.length_m), "ends": self.ends,
                                  "points": list(SECTION_POINTS), "residual": residual_positions_m is not None}
-        arrays = {"line_wavenumbers_rad_m": rail.wavenumbers_rad_m, "line_phases_rad": np.zeros(rail.n_modes),
+        arrays = {"line_wavenumbers_rad_m": rail.wavenumbers_rad_m, "line_phases_rad": rail.phases_rad,
                   "line_section_shapes": np.concatenate([rail.section_values(name) for name in SECTION_POINTS])}
         if residual_positions_m is not None:
             started = time.perf_counter()
@@ -912,7 +957,7 @@ class WaveguideModes:
                     {"centres_m": centres.tolist(), "nodes_per_pad": 1})
         length = float(checks.positive("pad_length_m", pad_length_m))
         n_stations = int(checks.positive("pad_stations", pad_stations))
-        if np.any(centres - length / 2 < 0) or np.any(centres + length / 2 > self.length_m):
+        if not self.periodic and (np.any(centres - length / 2 < 0) or np.any(centres + length / 2 > self.length_m)):
             raise InputError(f"pad_positions_m: each pad (length {length:g} m) must lie on the rail "
                              f"[0, {self.length_m:g}] m")
         offsets = (np.arange(n_stations) + 0.5) / n_stations * length - length / 2
@@ -942,18 +987,27 @@ class WaveguideModes:
         return y, weights / weights.sum()
 
 
-def waveguide_modes(section, length_m, f_max_hz, include_rigid_axial=False, max_order=None):
-    """All modes below ``f_max_hz`` of a pinned prismatic rail, one section problem per order n.
+def waveguide_modes(section, length_m, f_max_hz, include_rigid_axial=False, max_order=None, ends="pinned"):
+    """All modes below ``f_max_hz`` of a pinned prismatic rail, or of a ring rail, one section problem per
+    order n.
 
     Parameters
     ----------
     section : SectionMatrices
-    length_m : float, rail length, m
+    length_m : float, rail length, m (a ring: its circumference)
     f_max_hz : float, highest frequency kept, Hz
     include_rigid_axial : bool
         Keep the 0 Hz rigid axial translation (n = 0, U_x = const); excluded by default.
     max_order : int or None
         Highest axial order solved (the rail's N of `axial_cutoff`); None: all orders (the 3D rail).
+    ends : {"pinned", "periodic"}
+        "pinned": shear-diaphragm ends, k = n pi / L, phase 0 (module docstring). "periodic": a closed
+        (ring) rail of circumference L, k = 2 pi n / L; each section mode of an order n >= 1 gives two
+        rail modes, phases 0 (u_z ~ sin k x) and pi / 2 (u_z ~ cos k x); n = 0 gives the axial problem
+        (phase 0, u_x = U_x) and the transverse plane-strain problem (phase pi / 2, u_y, u_z = U_y, U_z,
+        with the rigid section motions at 0 Hz, class ``rigid_body``: the vertical translation for a half
+        section, and the lateral one and the roll for a full section). Ring order n is the pinned order
+        2 n of the same length (same k).
 
     Returns
     -------
@@ -964,29 +1018,48 @@ def waveguide_modes(section, length_m, f_max_hz, include_rigid_axial=False, max_
         below f_max.
     """
     length = float(checks.positive("length_m", length_m))
+    checks.choice("ends", ends, WAVEGUIDE_ENDS)
     eigenvalue_max = (2 * np.pi * float(checks.positive("f_max_hz", f_max_hz))) ** 2
     last_order = _ORDER_LIMIT if max_order is None else int(checks.non_negative("max_order", max_order))
+    periodic = ends == "periodic"
+    step = (2 if periodic else 1) * np.pi / length
     started = time.perf_counter()
-    orders, values, shapes = [], [], []
+    orders, phases, values, shapes, rigid = [], [], [], [], []
     n, n_found = 0, 8
     while True:
-        stiffness, mass, dofs = section.order_problem(n * np.pi / length, axial_only=(n == 0))
-        lam, vectors = _eigenpairs_below(stiffness, mass, eigenvalue_max, n_found + 4)
-        if n == 0:
-            if lam.size == 0 or abs(lam[0]) > 1e-6 * eigenvalue_max:
-                raise SolverError("waveguide_modes: the n = 0 problem lacks its rigid axial translation")
-            lam[0] = 0.0                                    # the first is U_x = const at 0 Hz
-            if not include_rigid_axial:
-                lam, vectors = lam[1:], vectors[:, 1:]
-        elif lam.size == 0:
+        # (phases, which DOFs) of the section problems of order n
+        problems = [((0.0,), "axial")] if n == 0 else [((0.0, np.pi / 2) if periodic else (0.0,), "all")]
+        if n == 0 and periodic:
+            problems.append(((np.pi / 2,), "transverse"))
+        found = 0
+        for family, components in problems:
+            stiffness, mass, dofs = section.order_problem(n * step, axial_only=components == "axial",
+                                                          transverse_only=components == "transverse")
+            lam, vectors = _eigenpairs_below(stiffness, mass, eigenvalue_max, n_found + 4)
+            zero = np.zeros(lam.size, dtype=bool)
+            if components == "axial":
+                if lam.size == 0 or abs(lam[0]) > 1e-6 * eigenvalue_max:
+                    raise SolverError("waveguide_modes: the n = 0 problem lacks its rigid axial translation")
+                lam[0] = 0.0                                    # the first is U_x = const at 0 Hz
+                zero[0] = True
+                if not include_rigid_axial:
+                    lam, vectors, zero = lam[1:], vectors[:, 1:], zero[1:]
+            elif components == "transverse":
+                zero = np.abs(lam) <= 1e-6 * eigenvalue_max     # the rigid section motions
+                lam[zero] = 0.0
+            found += lam.size
+            # 3D modal mass: int sin^2 = int cos^2 = L/2 (n >= 1), int 1 = L (n = 0); x2 for a half section
+            rail_mass = (length if n == 0 else length / 2) * (2 if section.half else 1)
+            vectors = vectors / np.sqrt(rail_mass * np.einsum("im,im->m", vectors, mass @ vectors))
+            for phase in family:
+                orders.append(np.full(lam.size, n))
+                phases.append(np.full(lam.size, phase))
+                values.append(lam)
+                rigid.append(zero)
+                shapes.append(section.fields(vectors, dofs))
+        if n > 0 and found == 0:
             break
-        n_found = lam.size
-        # 3D modal mass: int sin^2 = int cos^2 = L/2 (n >= 1), int cos^2(0) = L; x2 for a half section
-        rail_mass = (length if n == 0 else length / 2) * (2 if section.half else 1)
-        vectors = vectors / np.sqrt(rail_mass * np.einsum("im,im->m", vectors, mass @ vectors))
-        orders.append(np.full(lam.size, n))
-        values.append(lam)
-        shapes.append(section.fields(vectors, dofs))
+        n_found = max(found // len(problems[0][0]), 1)
         n += 1
         if n > last_order:
             if max_order is not None:
@@ -996,19 +1069,20 @@ def waveguide_modes(section, length_m, f_max_hz, include_rigid_axial=False, max_
     order = np.argsort(values, kind="stable")
     section_shapes = np.concatenate(shapes, axis=-1)[..., order]
     classes = section.classify(section_shapes).classes
-    if include_rigid_axial:
-        classes[0] = "rigid_body"                           # the lowest mode, 0 Hz
+    for m in np.flatnonzero(np.concatenate(rigid)[order]):
+        classes[m] = "rigid_body"                           # 0 Hz
     return WaveguideModes(section=section, length_m=length, orders=np.concatenate(orders)[order],
                           frequencies_hz=np.sqrt(np.maximum(values[order], 0.0)) / (2 * np.pi),
                           section_shapes=section_shapes, mode_classes=classes, f_max_hz=float(f_max_hz),
                           include_rigid_axial=bool(include_rigid_axial), solve_time_s=time.perf_counter() - started,
-                          max_order=None if max_order is None else last_order)
+                          max_order=None if max_order is None else last_order, ends=ends,
+                          phases_rad=np.concatenate(phases)[order])
 
 
 def waveguide_rail_basis(profile="chn60", length_m=30.0, section_size_m=0.008, f_max_hz=7500.0, half=True,
                          pad_positions_m=None, pad_length_m=0.15, support="surface", output_positions_m=None,
                          pad_stations=PAD_STATIONS, residual_positions_m=None, residual_shortest_wavelength_m=None,
-                         residual_near_field="exclude", residual_near_field_hz=None):
+                         residual_near_field="exclude", residual_near_field_hz=None, ends="pinned"):
     """Modal basis of a long pinned rail by the waveguide method (module docstring).
 
     Parameters
@@ -1023,19 +1097,24 @@ def waveguide_rail_basis(profile="chn60", length_m=30.0, section_size_m=0.008, f
     pad_positions_m, pad_length_m, support, output_positions_m, pad_stations, residual_positions_m,
     residual_shortest_wavelength_m, residual_near_field, residual_near_field_hz : as `WaveguideModes.basis`
         (``residual_shortest_wavelength_m`` also sets the rail's highest axial order N)
+    ends : {"pinned", "periodic"}
+        Shear-diaphragm ends, or a ring rail of circumference ``length_m`` (`waveguide_modes`): pads every
+        L / N make it periodic, positions may be any x (wrapped) and a pad may straddle x = 0; the ring's
+        residual flexibility is uniform along it, and only ``residual_near_field="exclude"`` is available.
 
     Returns
     -------
     ModalBasis
-        The modes below f_max of the orders n <= N. Metadata: body "rail", model "waveguide", ends
-        "pinned", n_modes, max_order N, the orders used, the section mesh, timings (s) and ``input_hash``.
+        The modes below f_max of the orders n <= N. Metadata: body "rail", model "waveguide", ends,
+        n_modes, max_order N, the orders used, the section mesh, timings (s) and ``input_hash``.
     """
     started = time.perf_counter()
     section = _section_or_profile(profile, section_size_m, half)
     section_time = time.perf_counter() - started
     length = float(checks.positive("length_m", length_m))
-    modes = waveguide_modes(section, length, f_max_hz,
-                            max_order=axial_cutoff(section, length, residual_shortest_wavelength_m)[1])
+    checks.choice("ends", ends, WAVEGUIDE_ENDS)
+    modes = waveguide_modes(section, length, f_max_hz, ends=ends,
+                            max_order=axial_cutoff(section, length, residual_shortest_wavelength_m, ends)[1])
     basis = modes.basis(output_positions_m=output_positions_m, pad_positions_m=pad_positions_m,
                         pad_length_m=pad_length_m, support=support, pad_stations=pad_stations,
                         residual_positions_m=residual_positions_m,
