@@ -312,7 +312,7 @@ def test_support_stiffness_of_a_sleeper_on_ballast():
     (lambda: TimoshenkoBeam.from_rail(loss_factor=-0.1), "loss_factor"),
     (lambda: element_stiffness(RAIL, [-1.0], 0.6), "freq_hz"),
     (lambda: element_stiffness(RAIL, [10.0], 0.0), "length_m"),
-    (lambda: PeriodicRail(RAIL, [0.0], 0.6, 1e8), "freq_hz"),
+    (lambda: PeriodicRail(RAIL, [-1.0], 0.6, 1e8), "freq_hz"),
     (lambda: PeriodicRail(RAIL, [10.0, 20.0], 0.6, np.ones(3)), "support_stiffness"),
     (lambda: finite_rail_receptance(RAIL, [10.0], 3.0, [0.0, 0.6], 1e8, [4.0], [1.0]), "force_positions_m"),
     (lambda: finite_rail_receptance(RAIL, [10.0], 3.0, [0.0, 0.6], 1e8, [1.0], [1.0], ("free", "fixed")), "ends"),

@@ -372,7 +372,7 @@ class PeriodicRail:
     Parameters
     ----------
     beam : `TimoshenkoBeam`
-    freq_hz : array_like (n_f,), Hz, > 0
+    freq_hz : array_like (n_f,), Hz, >= 0 (0: the static solution, e.g. `cvts_mbs.track.influence`)
     spacing_m : d, m
     support_stiffness : complex support stiffness per support, N/m: a callable of ``freq_hz``
         (e.g. ``FractionalZener.complex_stiffness``), an array (n_f,) or (n_f, 1), or a scalar
@@ -381,7 +381,7 @@ class PeriodicRail:
 
     def __init__(self, beam, freq_hz, spacing_m, support_stiffness):
         self.beam = beam
-        self.freq_hz = _frequencies(freq_hz, positive=True)
+        self.freq_hz = _frequencies(freq_hz)
         self.spacing_m = float(checks.positive("spacing_m", spacing_m))
         self.support_stiffness = _stiffness_values("support_stiffness", support_stiffness, self.freq_hz, 1)[:, 0]
         self._system = _scaled(beam, 2 * np.pi * self.freq_hz, self.spacing_m)
