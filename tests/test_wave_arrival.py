@@ -102,3 +102,39 @@ def test_group_velocity_on_pads_stop_band_and_arrival():
         periodic_rail_group_velocity(rail(0.02), freq, SPACING, PAD_N_M)
     with pytest.raises(InputError, match="support_stiffness_N_m"):
         static_influence_line(beam, SPACING, -1.0, BAY)
+
+
+# ------------------------------------------------------------------------------------------------
+# validation/wave_arrival.py's analysis of the runs
+
+
+def _script():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "validation" / "wave_arrival.py"
+    spec = importlib.util.spec_from_file_location("wave_arrival", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_wave_arrival_events_and_impact_band_on_synthetic_histories():
+    """Wheel 0 leaves the rail at 2 ms, lands at 3 ms and peaks at 3.5 ms; wheel 2 starts to move at 4 ms
+    and loses contact at 5 ms; the lead force change is a 1 ms half-sine (its spectrum: main lobe to
+    ~1.5 kHz, the -20 dB band ends below 2.5 kHz)."""
+    script = _script()
+    t = np.arange(0, 0.01, 1e-5)
+    static = np.full(8, 5e4)
+    force = np.tile(static, (t.size, 1))
+    force[(t >= 0.002) & (t < 0.003), 0] = 0.0
+    pulse = (t >= 0.003) & (t < 0.004)
+    force[pulse, 0] = 5e4 + 1e5 * np.sin(np.pi * (t[pulse] - 0.003) / 0.001)
+    moving = t >= 0.004
+    force[moving, 2] = 5e4 * (1 - (t[moving] - 0.004) / 0.001)
+    events = script.events(t, np.maximum(force, 0.0), static, 0, 2)
+    assert np.isclose(events["lead_off_s"], 0.002) and np.isclose(events["lead_impact_s"], 0.003)
+    assert np.isclose(events["lead_peak_s"], 0.0035) and np.isclose(events["behind_loses_contact_s"], 0.005)
+    assert 0.004 < events["behind_departs_0.001_s"] < events["behind_departs_0.1_s"] < 0.0042
+    _, _, band = script.impact_band(t, force, static, 0, 0.0)
+    assert 20.0 <= band[0] < 50.0 and 1000.0 < band[1] < 2500.0
