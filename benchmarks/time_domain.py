@@ -7,8 +7,9 @@ wheelsets), German low-disturbance irregularity (seeded), Berg friction on, nonl
 * ``default``: `simulate` with its defaults (engine, integrator, FD scheme; the step ``--step``, default
   the package's default step; ``--integrator`` and ``--fd-scheme`` measure the default engine's others);
 * ``exudyn-monolithic``: the same configuration with every coordinate in Exudyn (`CoupledForces`, the
-  engine the package had before the co-simulation): the same discrete equations, so the two histories
-  must agree (the largest wheel-rail force difference is reported);
+  engine the package had before the co-simulation): the same discrete equations but for the rails' modal
+  damping, which the default takes on the corrected velocity (`cvts_mbs.solvers.track.damping_correction`), the
+  monolithic engine on Newmark's own; the largest wheel-rail force difference is reported;
 * ``numpy``: the baseline, the same equations (`CoupledForces`, the same recorder) integrated with the
   same generalized-alpha scheme (Arnold-Bruels form, rho_inf 0.9) and modified Newton iteration (diagonal
   iteration matrix) in a plain numpy loop written for this benchmark, at h = 1e-5 s with GL.
@@ -123,7 +124,8 @@ def main(argv=None):
     parser.add_argument("--rail", default="solid", choices=("solid", "beam"))
     parser.add_argument("--support", default="surface", choices=("surface", "point"))
     parser.add_argument("--duration", type=float, default=0.01, help="simulated time per run, s")
-    parser.add_argument("--step", type=float, default=td.DEFAULT_STEP_S, help="time step of the default engine, s")
+    parser.add_argument("--step", type=float, help="time step of the default engine, s (default: the model's "
+                        "default_step_s)")
     parser.add_argument("--integrator", choices=tuple(td.INPUT_SAMPLES_PER_STEP),
                         help="integrator of the default engine (default: the package's)")
     parser.add_argument("--fd-scheme", choices=("gl", "bdf2"), help="FD scheme of the default engine (default: the "
@@ -140,7 +142,7 @@ def main(argv=None):
     for _ in range(args.repeats):   # interleaved: a slow spell of the machine hits every engine
         for engine in ENGINES:
             per_step, result = run(model, state, profile, args.duration, engine, args.step, configuration)
-            step = STEP if engine == "numpy" else args.step
+            step = STEP if engine == "numpy" else result.metadata["step_s"]
             rounds[engine].append({"wall_s_per_simulated_s": per_step / step, "us_per_step": 1e6 * per_step,
                                    "result": result})
             print(f"{engine:18s}: {1e6 * per_step:8.0f} us/step (h = {step:g} s), {per_step / step:7.1f} wall s per "

@@ -26,7 +26,7 @@ from .errors import InputError, SolverError
 from .excitation import sample_profile
 from .model import static_equilibrium
 from .solvers.frequency import solve_frequency
-from .solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, FADE_IN_S, simulate
+from .solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, FADE_IN_S, default_step_s, simulate
 from .solvers.track import IMPLICIT_INTEGRATORS
 
 #: Frequency-solver output -> (`TimeResult` attribute, name): wheel-rail force (N, 8 wheels), bogie
@@ -133,13 +133,14 @@ def frf_errors(time_frf, frequency_frf, lines_hz, f_limit_hz):
     return errors
 
 
-def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=None, integrator=None):
+def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=None, integrator=None,
+                   damping_velocity="corrected"):
     """The frequency solver's linear FRFs (friction off, Hertz linearised) of `CHANNELS` at the lines.
 
     Without ``step_s`` as the paper writes it (i omega, (i omega)^alpha); with it, (i omega)^alpha replaced
     by the discrete symbol of the FD ``scheme`` with that step, and with ``integrator`` (an implicit one;
     generalized-alpha with ``spectral_radius``) also i omega and -omega^2 by its steady-state symbols
-    (`solve_frequency`).
+    (`solve_frequency`, with ``damping_velocity``).
 
     Returns
     -------
@@ -148,7 +149,7 @@ def frequency_frfs(model, lines_hz, step_s=None, scheme="gl", spectral_radius=No
     spectrum = model.scenario.irregularity_spectrum()
     static_equilibrium(model)
     frf = solve_frequency(model, lines_hz, spectrum, friction=False, dt=step_s, spectral_radius=spectral_radius,
-                          scheme=scheme, integrator=integrator).frf
+                          scheme=scheme, integrator=integrator, damping_velocity=damping_velocity).frf
     return {name: frf[name] for name in CHANNELS}
 
 
@@ -166,7 +167,7 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
     Parameters
     ----------
     model : CoupledModel
-    step_s : time step, s
+    step_s : time step, s (None: `default_step_s` of the integrator)
     period_s : multisine period, s; lines from 1 / period_s to ``f_max_hz``
     periods : periods simulated after the fade-in (`FADE_IN_S`); the last one is analysed
     f_max_hz : highest line, Hz
@@ -187,6 +188,7 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
     SolverError
         If the time-domain run stops early.
     """
+    step_s = default_step_s(model, integrator) if step_s is None else step_s
     steps_per_period = period_s / step_s
     if abs(steps_per_period - round(steps_per_period)) > 1e-6 * steps_per_period:
         raise InputError(f"step_s: must divide the multisine period {period_s:g} s into whole steps (the FRFs are "
@@ -203,7 +205,8 @@ def linear_crosscheck(model, step_s, period_s, periods, f_max_hz, progress=True,
     measured = time_domain_frfs(result, period_s, step_s, lines)
     continuous = frequency_frfs(model, lines)
     implicit = integrator if integrator in IMPLICIT_INTEGRATORS else None
-    discrete = frequency_frfs(model, lines, step_s, scheme, SPECTRAL_RADIUS if implicit else None, implicit)
+    discrete = frequency_frfs(model, lines, step_s, scheme, SPECTRAL_RADIUS if implicit else None, implicit,
+                              result.metadata["damping_velocity"])
     return {"lines_hz": lines, "time_domain": measured, "continuous": continuous, "discrete": discrete,
             "wall_time_s": wall, "integrator": integrator, "scheme": scheme, "engine": result.metadata["engine"],
             "step_s": step_s, "errors_continuous": frf_errors(measured, continuous, lines, 2000.0),

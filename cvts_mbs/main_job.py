@@ -106,7 +106,7 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     duration_s : time-domain run, simulated s (default: ``[simulation] duration_s``, else `FULL`)
     quick : leave out the linear multisine cross-check
     cache_dir : modal basis cache directory (default ``$CVTS_MBS_CACHE``)
-    step_s : time step, s (default: ``[simulation] step_s``, else 1e-5)
+    step_s : time step, s (default: ``[simulation] step_s``, else the model's `default_step_s`)
     crosscheck : (period_s, periods, f_max_hz) of the multisine cross-check (default: the job's lengths,
         `CROSSCHECK_F_MAX_HZ`)
     overrides : scenario keys by dotted name (`cvts_mbs.spec.load_spec`; e.g. smaller models for tests)
@@ -214,9 +214,11 @@ class _Job:
             self.export()
 
     def build(self):
-        from .solvers.time_domain import check_step
+        from .solvers.time_domain import check_step, default_step_s
 
         self.model = self.sim.model
+        if self.options["step_s"] is None:
+            self.options["step_s"] = default_step_s(self.model, self.options["integrator"])
         check_step(self.model, self.options["step_s"], self.options["integrator"])
         static = self.sim.static
         self.summary["model"] = {"n_coordinates": int(self.model.n_q), "n_rail_modes": int(self.model.rail.n_modes),

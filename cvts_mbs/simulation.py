@@ -23,7 +23,7 @@ from . import checks
 from .elements.grunwald import SCHEMES
 from .errors import InputError
 from .model import Scenario, build_model, static_equilibrium
-from .solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, DEFAULT_STEP_S, NEWTON_TOLERANCES
+from .solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, NEWTON_TOLERANCES
 from .spec import ENGINES, INTEGRATORS, load_spec
 
 #: Outputs of the frequency summary.
@@ -31,7 +31,7 @@ OUTPUTS = ("wheel_rail_force", "bogie_acc", "wheelset_acc", "rail_acc")
 #: Choices of the ``integrator`` and ``fd_scheme`` options (defaults: `DEFAULT_INTEGRATOR`, `DEFAULT_FD_SCHEME`).
 INTEGRATOR_CHOICES = INTEGRATORS
 FD_SCHEME_CHOICES = tuple(SCHEMES)
-#: Seed when neither the caller nor the scenario gives one (the step: `DEFAULT_STEP_S`).
+#: Seed when neither the caller nor the scenario gives one (the step: the model's `default_step_s`).
 DEFAULT_SEED = 1
 #: Samples per shortest wavelength of the random profile (spline error <= 2e-3, `cvts_mbs.excitation.samples`).
 SAMPLES_PER_WAVELENGTH = 10
@@ -143,7 +143,7 @@ class Simulation:
                         newton_tolerances=options["newton_tolerances"], integrator=options["integrator"],
                         scheme=options["fd_scheme"], engine=options["engine"], metadata=metadata)
 
-    def crosscheck(self, step_s=DEFAULT_STEP_S, period_s=0.2, periods=2, f_max_hz=2000.0, progress=None,
+    def crosscheck(self, step_s=None, period_s=0.2, periods=2, f_max_hz=2000.0, progress=None,
                    integrator=DEFAULT_INTEGRATOR, scheme=DEFAULT_FD_SCHEME, engine=None):
         """The linear cross-check of the time domain against the frequency solver (`linear_crosscheck`)."""
         from .crosscheck import linear_crosscheck
@@ -172,7 +172,7 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
     """Run options: the given values, else the scenario's ``[simulation]`` table (validated by its spec), else the
     defaults.
 
-    Returns a dict with ``duration_s``, ``step_s``, ``seed``, ``record_every``, ``irregularity``
+    Returns a dict with ``duration_s``, ``step_s`` (None: the model's `default_step_s`), ``seed``, ``record_every``, ``irregularity``
     (bool), ``newton_tolerances`` (relative, absolute N), ``integrator``, ``fd_scheme`` and ``engine``,
     validated; raises InputError naming the field.
     """
@@ -186,7 +186,8 @@ def simulation_options(scenario, duration_s=None, step_s=None, seed=None, record
     if duration is None:
         raise InputError("duration_s: required: give --duration or duration_s in the scenario's [simulation]")
     options = {"duration_s": float(checks.positive(name, duration))}
-    options["step_s"] = float(checks.positive(*pick("step_s", step_s, DEFAULT_STEP_S)))
+    name, step = pick("step_s", step_s, None)
+    options["step_s"] = None if step is None else float(checks.positive(name, step))
     for key, given, default in (("seed", seed, DEFAULT_SEED), ("record_every", record_every, 1)):
         name, value = pick(key, given, default)
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < (0 if key == "seed" else 1):

@@ -110,9 +110,11 @@ def test_winkler_on_a_smooth_input_is_hertz_within_its_discretisation(cache, cel
 
 
 def test_the_engines_agree_on_winkler(cache):
+    """Within 0.1 N with tight Newton tolerances (the default ones leave ~0.2 N at the model's default step)."""
     sim = small(cache, model="winkler", winkler_cells=64)
     profile = lambda s: 2e-5 * np.sin(2 * np.pi * s / 0.5)  # noqa: E731
-    runs = [simulate(sim.model, 0.002, profile=profile, fade_in_s=0.0, progress=False, engine=engine)
+    runs = [simulate(sim.model, 0.002, profile=profile, fade_in_s=0.0, progress=False, engine=engine,
+                     newton_tolerances=(1e-10, 1e-8))
             for engine in ("cosim", "exudyn-monolithic")]
     np.testing.assert_allclose(runs[0].force["wheel_rail"], runs[1].force["wheel_rail"], rtol=0, atol=0.1)
 

@@ -184,7 +184,9 @@ def test_cosim_equals_the_monolithic_engine_under_the_german_spectrum(fixture, i
     """0.02 s under the German spectrum (faded in over 0.01 s), Berg friction on, nonlinear Hertz: wheel-rail
     forces within 0.1 N, rail and wheel displacements within 1e-9 m, for the default RK4 + BDF2, for
     generalized-alpha + GL and for Newmark (Fox-Goodwin) + BDF4 (the track part is solved exactly per step
-    instead of iteratively; both Newton iterations converge far below that)."""
+    instead of iteratively; both Newton iterations converge far below that). Newmark with the rails' modal
+    damping on the corrected velocity (the default, `damping_correction`: in the track's one-step solve and
+    as a force of the monolithic engine)."""
     model = request.getfixturevalue(fixture)
     profile = random_profile(model, 0.02, seed=1)
     runs = [simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT,

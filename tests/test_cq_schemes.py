@@ -7,7 +7,7 @@ import pytest
 from scipy.special import gamma
 
 from cvts_mbs.elements.fractional import FractionalZener
-from cvts_mbs.elements.grunwald import SCHEMES
+from cvts_mbs.elements.grunwald import PREFILTER_TOLERANCE, SCHEMES
 
 ALPHAS = (0.02, 0.3, 0.5, 0.98)
 
@@ -56,7 +56,7 @@ def test_prefilter_taps_are_the_power_series_of_the_remaining_factor(scheme, alp
     expected /= definition.scale(alpha)
     np.testing.assert_allclose(taps, expected[: len(taps)], rtol=0, atol=1e-12)
     # what is cut off: below the tolerance, up to the deconvolution's rounding (1.3e-15 measured)
-    assert np.all(np.abs(expected[len(taps):]) < 1e-14)
+    assert np.all(np.abs(expected[len(taps):]) < PREFILTER_TOLERANCE + 1e-14)
 
 
 def expected_order(scheme, power):

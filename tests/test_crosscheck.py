@@ -15,12 +15,15 @@ from cvts_mbs.model import build_model, load_scenario
 
 
 @pytest.mark.slow
-def test_time_domain_frfs_equal_the_discrete_frequency_solver(tmp_path):
+@pytest.mark.parametrize("integrator, scheme", [("generalized-alpha", "gl"), ("newmark", "bdf4")])
+def test_time_domain_frfs_equal_the_discrete_frequency_solver(tmp_path, integrator, scheme):
+    """Also Newmark + BDF4 with the rails' modal damping on the corrected velocity (the default; its symbol
+    `rail_damping_symbol` in the frequency solver)."""
     scenario = load_scenario("refined_300kmh", rail_model="beam", support="point")
     track = dataclasses.replace(scenario.track, beam_rail_modes_f_max_hz=2500.0)
     model = build_model(dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2500.0), cache_dir=tmp_path)
-    result = crosscheck.linear_crosscheck(model, 4e-5, 0.2, 6, 1000.0, progress=False, integrator="generalized-alpha",
-                                          scheme="gl")
+    result = crosscheck.linear_crosscheck(model, 4e-5, 0.2, 6, 1000.0, progress=False, integrator=integrator,
+                                          scheme=scheme)
     assert result["engine"] == "cosim"
     lines = result["lines_hz"]
     keep = lines >= 20.0

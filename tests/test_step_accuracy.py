@@ -1,4 +1,4 @@
-"""Closed forms behind validation/step_accuracy.py: generalized-alpha's steady-state symbols.
+"""Closed forms behind validation/step_accuracy.py: generalized-alpha's and Newmark's steady-state symbols.
 
 The trapezoidal rule (rho_inf = 1) maps a harmonic of frequency omega to the discrete symbols
 s1 = i omega_d, s2 = -omega_d^2 with the warped frequency omega_d = (2 / h) tan(omega h / 2): no amplitude
@@ -9,7 +9,8 @@ dissipative phase, third order in omega h.
 
 import numpy as np
 
-from cvts_mbs.solvers.frequency import integrator_symbols
+from cvts_mbs.solvers.frequency import integrator_symbols, rail_damping_symbol
+from cvts_mbs.solvers.track import damping_correction
 
 STEP_S = 1e-5
 #: omega h from 0.05 to 0.5 (round-off in z - 1 stays far below the (omega h)^4 remainders).
@@ -37,3 +38,23 @@ def test_generalized_alpha_has_dissipative_phase_of_third_order():
     assert np.all(np.abs(phase) > 1e-9)
     np.testing.assert_allclose(phase / phase_half, 8.0, rtol=0.05)      # ~ (omega h)^3
     np.testing.assert_allclose(np.abs(s2) / omega**2, 1.0, atol=0.05)
+
+
+def test_corrected_damping_velocity_is_of_fourth_order():
+    """Newmark's (Fox-Goodwin's) velocity symbol is i omega (1 - (omega h)^2 / 12 + ...); the rails' modal damping
+    on the corrected velocity (`damping_correction`, `rail_damping_symbol`) errs by O((omega h)^4): 16 times less
+    per halving of h, against 4 times."""
+    omega = 2 * np.pi * FREQ_HZ[:10]                  # omega h <= 0.2: the leading terms dominate
+    kappa = damping_correction("newmark")
+    assert kappa == 1 / 24 and damping_correction("newmark", "integrator") == 0.0
+    assert damping_correction("generalized-alpha") == 0.0
+    errors = {}
+    for h in (STEP_S, STEP_S / 2):
+        symbols = integrator_symbols(FREQ_HZ[:10], h, None, "newmark")
+        errors[h] = (np.abs(symbols[0] / (1j * omega) - 1),
+                     np.abs(rail_damping_symbol(FREQ_HZ[:10], h, symbols, kappa) / (1j * omega) - 1))
+    newmark, corrected = (errors[STEP_S][k] / errors[STEP_S / 2][k] for k in (0, 1))
+    np.testing.assert_allclose(newmark, 4.0, rtol=0.01)
+    np.testing.assert_allclose(corrected, 16.0, rtol=0.05)
+    np.testing.assert_allclose(errors[STEP_S][0], (omega * STEP_S) ** 2 / 12, rtol=0.01)
+    assert np.all(errors[STEP_S][1] < 0.02 * errors[STEP_S][0])

@@ -52,7 +52,7 @@ from cvts_mbs.crosscheck import (CHANNELS, SIGNIFICANT, frequency_frfs, frf_erro
                                  linear_crosscheck, octave_band_ratios, random_crosscheck, run_label)
 from cvts_mbs.io import write_json  # noqa: E402
 from cvts_mbs.simulation import Simulation  # noqa: E402
-from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, DEFAULT_STEP_S  # noqa: E402
+from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, default_step_s  # noqa: E402
 
 
 #: The default configuration of `cvts_mbs.solvers.time_domain.simulate`: (integrator, FD scheme), Newmark
@@ -150,7 +150,7 @@ def main(argv=None):
     parser.add_argument("--scenario", default="refined_300kmh")
     parser.add_argument("--rail", default="beam", choices=("solid", "beam"))
     parser.add_argument("--support", default="point", choices=("surface", "point"))
-    parser.add_argument("--step", type=float, default=DEFAULT_STEP_S, help="time step, s (default: the package's)")
+    parser.add_argument("--step", type=float, help="time step, s (default: the model's default_step_s)")
     parser.add_argument("--period", type=float, default=0.2, help="multisine period, s")
     parser.add_argument("--periods", type=int, default=6, help="periods simulated after the fade-in (the lightly damped wheelset modes need ~1 s to settle)")
     parser.add_argument("--random-duration", type=float, default=10.0, help="random runs, simulated s")
@@ -162,6 +162,7 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     model = Simulation(args.scenario, rail_model=args.rail, support=args.support).model
+    args.step = args.step or default_step_s(model, ACCURATE[0])
     summary = {"scenario": args.scenario, "rail": args.rail, "support": args.support, "step_s": args.step}
     tasks = [("linear", step, args.period, args.periods, integrator, scheme)
              for step, integrator, scheme in ((args.step, *ACCURATE), (args.step, "generalized-alpha", "gl"),

@@ -67,8 +67,10 @@ FAST_MAX_STEPS = 10**9
 FAST_TOLERANCE = 1e-8
 #: Default window of ``memory="short"``, steps.
 SHORT_WINDOW = 1000
-#: Prefilter taps v_i are kept down to this magnitude (relative to v_0 = 1).
-PREFILTER_TOLERANCE = 1e-17
+#: Prefilter taps v_i are kept down to this magnitude (relative to v_0 = 1): the weights then err by at most
+#: ~2.3e-13 (the dropped taps fall geometrically by the roots' 1 / 1.78 per step), far below the fast
+#: memory's 6e-7; BDF4 keeps 42 taps (57 at 1e-17), and each costs one row of the per-step sum.
+PREFILTER_TOLERANCE = 1e-13
 #: Steps per block of ``memory="fast"``: the exponential sums are updated once per block.
 FAST_BLOCK = 32
 #: Rows per matrix product in bulk updates of the fast memory (`ZenerStepper.load_history`).

@@ -7,7 +7,7 @@ import time
 from ..errors import SolverError
 from ..simulation import DEFAULT_SEED, FD_SCHEME_CHOICES, INTEGRATOR_CHOICES
 from ..spec import CONTACT_MODELS, ENGINES
-from .time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, DEFAULT_STEP_S, NEWTON_TOLERANCES
+from .time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, NEWTON_TOLERANCES
 
 
 def register(subparsers):
@@ -72,7 +72,8 @@ def register_simulate(subparsers):
     parser = subparsers.add_parser("simulate", help="time-domain run: random irregularity and defects (paper §2.2)")
     parser.add_argument("scenario", help="scenario file (models/scenarios/<name>.toml or a path)")
     parser.add_argument("--duration", type=float, help="simulated time, s (default: [simulation] duration_s)")
-    parser.add_argument("--dt", type=float, help=f"time step, s (default: [simulation] step_s, else {DEFAULT_STEP_S:g})")
+    parser.add_argument("--dt", type=float, help="time step, s (default: [simulation] step_s, else the model's largest "
+                        "step of 1/30000, 1/40000, ... s that is stable and resolves its band: default_step_s)")
     parser.add_argument("--rail", choices=("solid", "beam"), help="rail model (default: scenario)")
     parser.add_argument("--wheelset", choices=("elastic", "rigid"), help="wheelset model (default: scenario)")
     parser.add_argument("--support", choices=("surface", "point"), help="railpad support (default: scenario)")

@@ -57,14 +57,14 @@ class CosimForces:
     """Vehicle-side forces of the co-simulation and the track substructure beside them.
 
     Parameters as `CoupledForces` (``input_step_s`` follows from the integrator), plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
-    vehicle's integrator) and ``integrator`` ("rk4", "generalized-alpha" or "newmark", the vehicle's; the
-    implicit ones take the one-step path). Call with the
+    vehicle's integrator), ``integrator`` ("rk4", "generalized-alpha" or "newmark", the vehicle's; the
+    implicit ones take the one-step path) and ``damping_velocity`` (`TrackSubstructure`). Call with the
     vehicle-side state (q, v, t) for the generalized forces on the vehicle's coordinates; `accept` once per
     accepted step.
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
-                 scheme="gl", spectral_radius=0.9, integrator="generalized-alpha", input_lead=0):
+                 scheme="gl", spectral_radius=0.9, integrator="generalized-alpha", input_lead=0, damping_velocity="corrected"):
         q0 = np.asarray(static_q, dtype=float)
         self.model = model
         self.explicit = checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP) == "rk4"
@@ -86,7 +86,7 @@ class CosimForces:
         rails = [model.blocks["rail_0"], model.blocks["rail_1"]]
         q_rails = np.vstack([q0[rails[0]], q0[rails[1]]])
         self.track = track = TrackSubstructure(model, q0, step_s, spectral_radius, memory, scheme,
-                                               "generalized-alpha" if self.explicit else integrator)
+                                               "generalized-alpha" if self.explicit else integrator, damping_velocity)
         self.n_pads = track.n_pads
         y0 = q_rails @ track.rows.T                                          # (2, n_R)
         pad_mean = -y0[:, 4:].ravel()

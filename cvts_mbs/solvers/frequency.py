@@ -36,7 +36,7 @@ from .. import checks
 from ..errors import InputError, SolverError
 from ..modal.basis import rail_blocks
 from ..model import rail_pad_shapes
-from .track import implicit_constants
+from .track import damping_correction, implicit_constants
 from ..results import FrequencyResult
 
 #: Complex entries of the modal responses of one batch of frequencies (memory cap, ~16 bytes each).
@@ -269,6 +269,15 @@ def integrator_symbols(freq_hz, step_s, spectral_radius, integrator="generalized
     return g * (z - 1) / (h * denominator), (z - 1) ** 2 / (h**2 * p * denominator)
 
 
+def rail_damping_symbol(freq_hz, step_s, symbols, kappa):
+    """Velocity symbol of the rails' modal damping in the co-simulation's track: v* = v - kappa h (3 a_{n+1}
+    - 4 a_n + a_{n-1}) (`cvts_mbs.solvers.track.damping_correction`), s1 - kappa h (3 - 4 / z + 1 / z^2) s2 with
+    z = e^{i omega h} and the integrator's (s1, s2) (`integrator_symbols`); s1 for kappa = 0."""
+    s1, s2 = symbols
+    z = np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * step_s)
+    return s1 - kappa * step_s * (3 - 4 / z + 1 / z**2) * s2
+
+
 #: Vehicle outputs (`CoupledModel.outputs`) observed by the frequency solver.
 VEHICLE_OUTPUTS = ("car_body", "bogie", "wheelset")
 #: The vehicle's spring groups, in `_Vehicle.rows` order (4 secondary, 8 primary, 8 contacts).
@@ -406,7 +415,7 @@ FRICTION_GRID_POINTS = 500
 
 
 def solve_frequency(model, freq_hz, spectrum, friction=True, dt=None, wheel_inputs=None, spectral_radius=None,
-                    scheme="gl", integrator=None):
+                    scheme="gl", integrator=None, damping_velocity="corrected"):
     """Steady-state FRFs per unit irregularity and pseudo-excitation PSDs.
 
     Parameters
@@ -426,6 +435,8 @@ def solve_frequency(model, freq_hz, spectrum, friction=True, dt=None, wheel_inpu
     integrator : with ``dt``, the implicit integrator whose symbols velocities and accelerations take
         ("generalized-alpha", with ``spectral_radius``, or "newmark"); default generalized-alpha when
         ``spectral_radius`` is given, else exact time derivatives
+    damping_velocity : with ``integrator`` "newmark", the velocity the rails' modal damping acts on, as in the
+        co-simulation's track (`cvts_mbs.solvers.track.damping_correction`; `rail_damping_symbol`)
 
     The friction's equivalent-linearisation amplitudes are iterated to a fixed point on a coarse
     sub-grid of ``freq_hz`` (every k-th frequency, at most `FRICTION_GRID_POINTS`), then the full
@@ -447,14 +458,15 @@ def solve_frequency(model, freq_hz, spectrum, friction=True, dt=None, wheel_inpu
     if friction:
         step = max(1, int(np.ceil(freq.size / FRICTION_GRID_POINTS)))
         amplitudes = _solve(model, freq[::step], spectrum, True, dt, None, wheel_inputs[::step],
-                            spectral_radius, scheme, integrator).friction_amplitude_m
-    result = _solve(model, freq, spectrum, friction, dt, amplitudes, wheel_inputs, spectral_radius, scheme, integrator)
+                            spectral_radius, scheme, integrator, damping_velocity).friction_amplitude_m
+    result = _solve(model, freq, spectrum, friction, dt, amplitudes, wheel_inputs, spectral_radius, scheme, integrator,
+                    damping_velocity)
     result.wall_time_s = time.perf_counter() - started
     return result
 
 
 def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spectral_radius=None, scheme="gl",
-           integrator=None):
+           integrator=None, damping_velocity="corrected"):
     """Steady-state FRFs and pseudo-excitation PSDs of the coupled model.
 
     Parameters
@@ -479,6 +491,8 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
     symbols = ((1j * omega, -omega**2 + 0j) if integrator is None
                else integrator_symbols(freq, dt, spectral_radius, integrator))
     s1, s2 = symbols
+    rail_symbols = symbols if integrator is None else \
+        (rail_damping_symbol(freq, dt, symbols, damping_correction(integrator, damping_velocity)), s2)
     groups = model.groups
     if groups["contacts"].static_force is None:
         raise SolverError("frequency solver: compute the static equilibrium first (static_equilibrium)")
@@ -507,7 +521,7 @@ def _solve(model, freq_hz, spectrum, friction, dt, fixed_amplitudes, r_unit, spe
         new_prim, new_pad = stiffness(primary, amplitudes["primary"]), stiffness(pad_law, amplitudes["pads"])[:, 0]
         if k_pad is None or not np.array_equal(new_pad, k_pad):
             k_pad = new_pad
-            rec = parts.receptance(omega, k_pad, damper_stiffness, symbols)      # (n_f, n_o, 4), rail 0
+            rec = parts.receptance(omega, k_pad, damper_stiffness, rail_symbols)  # (n_f, n_o, 4), rail 0
             r_contact = np.zeros((freq.size, 8, 8), dtype=complex)               # both rails alike
             for side in range(2):
                 r_contact[:, side::2, side::2] = rec[:, :4]

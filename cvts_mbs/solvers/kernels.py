@@ -201,17 +201,19 @@ def subtract_linear_forces(q, v, modal_c, omega2, damper_shapes, damper_c, out):
 
 
 @njit(cache=True, fastmath=True)
-def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets, sizes, stiffness_blocks,
+def track_predict(constants, q, v, a, a_previous, aux, static_load, modal_c, omega2, offsets, sizes, stiffness_blocks,
                   inverse_blocks, damper_shapes, damper_c, woodbury_ut, woodbury_w, rows, aux_base, q_pred, v_pred,
                   a_free, y_free):
     """The track's free generalized-alpha step (no new loads at R, `cvts_mbs.solvers.track`).
 
-    constants = (h, alpha_m, alpha_f, gamma, beta, r); state q, v, a, aux (n_rails, n); static_load
+    constants = (h, alpha_m, alpha_f, gamma, beta, r, kappa); state q, v, a, aux (n_rails, n) and the accelerations
+    a_previous of the step before; the modal damping acts on v - kappa h (3 a_{n+1} - 4 a_n + a_{n-1})
+    (`TrackSubstructure`; kappa = 0: on Newmark's v); static_load
     (n_rails, n) gravity and the FD history; modal_c, omega2 (n,) diagonal damping and stiffness;
     stiffness_blocks (k_Z G) and inverse_blocks (of the block part of M_eff) by `block_product`; the
     dampers (n_d, n) with c (n_d); the Woodbury factors U^T (n_d, n) and W (n_d, n_d); rows R (n_R, n).
     Fills aux_base, q_pred, v_pred, a_free (2, n) and y_free = R (q_pred + h^2 beta r a_free) (2, n_R)."""
-    h, alpha_m, alpha_f, gamma, beta, r = constants
+    h, alpha_m, alpha_f, gamma, beta, r, kappa = constants
     n_rails, n = q.shape
     for k in range(n_rails):
         for i in range(n):
@@ -221,6 +223,10 @@ def track_predict(constants, q, v, a, aux, static_load, modal_c, omega2, offsets
             v_pred[k, i] = v[k, i] + h * ((1 - gamma) * aux[k, i] + gamma * base)
     load = static_load.copy()
     subtract_linear_forces(q_pred, v_pred, modal_c, omega2, damper_shapes, damper_c, load)
+    if kappa != 0.0:
+        for k in range(n_rails):
+            for i in range(n):
+                load[k, i] -= modal_c[i] * kappa * h * (4.0 * a[k, i] - a_previous[k, i])
     n_d = damper_c.size
     block_product(offsets, sizes, offsets, sizes, stiffness_blocks, q_pred, load, -1.0, True)
     block_product(offsets, sizes, offsets, sizes, inverse_blocks, load, a_free, 1.0, False)
@@ -275,10 +281,11 @@ def track_stage(h_step, q, v, stage_q_rate, stage_v_rate, gravity, zener_base, z
 
 
 @njit(cache=True, fastmath=True)
-def track_accept(constants, loads, load_response_t, aux_base, q_pred, v_pred, a_free, q, v, a, aux):
+def track_accept(constants, loads, load_response_t, aux_base, q_pred, v_pred, a_free, q, v, a, a_previous, aux):
     """Finish the step under the loads g (n_rails, n_R): a = a_free + S g (S^T (n_R, n) given), and the
-    new q, v, aux (in place)."""
-    h, alpha_m, alpha_f, gamma, beta, r = constants
+    new q, v, aux, with the step's old a into a_previous (in place)."""
+    h, alpha_m, alpha_f, gamma, beta, r, kappa = constants
+    a_previous[:, :] = a
     a[:, :] = a_free
     rows_load(load_response_t, loads, a, 1.0)
     n_rails, n = q.shape

@@ -39,7 +39,7 @@ from ..elements.contact import LinearisedContact
 from ..errors import InputError, SolverError
 from ..modal.basis import COUPLING_TOLERANCE, rail_blocks
 from ..results import TimeResult
-from .track import FOX_GOODWIN, pad_coupling, pad_zener_stepper
+from .track import FOX_GOODWIN, damping_correction, pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
 DIVERGENCE_LIMIT_M = 1.0
@@ -54,15 +54,22 @@ CONTACT_LAWS = ("nonlinear", "linear")
 #: Integrators of `simulate` (`cvts_mbs.exudyn_adapter.INTEGRATORS`) and the samples of the irregularity
 #: per step that their force evaluations need: the steps; RK4 also its half-step stages.
 INPUT_SAMPLES_PER_STEP = {"generalized-alpha": 1, "newmark": 1, "rk4": 2}
-#: Default time step of `simulate` and ``cvts-mbs simulate``, s (16000 steps per 0.2 s multisine period).
-DEFAULT_STEP_S = 1.25e-5
-#: Default integrator and FD scheme: the accurate configuration. Against the continuous frequency solver to
-#: 2 kHz (the linear multisine cross-check, 400 lines; largest magnitude / phase error) Newmark (Fox-Goodwin)
-#: with BDF4 at h = 1.25e-5 s leaves on the beam rail on point pads 0.31 % / 0.16 deg on the wheel-rail force,
-#: 0.78 % / 0.57 deg bogie, 0.16 % / 0.09 deg wheelset and 1.0 % / 1.7 deg rail acceleration (3.0 % / 4.1 deg
-#: at 2e-5 s: its velocity symbol is of second order), on the refined model at 2e-5 s 1.0 % / 0.85 deg on the
-#: rail; RK4 with BDF2 needs h = 1e-5 s for the same (0.64 % / 0.21 deg) and costs twice as much per simulated
-#: second; generalized-alpha's period error needs h < 2.5e-6 s (validation/step_accuracy.py).
+#: The steps `default_step_s` chooses from, s, largest first: 1 / (30, 40, 50, 64, 80, 100, 128, 160, 200 kHz), each a
+#: whole number of steps in the 0.2 s multisine period of the cross-check.
+STEP_LADDER_S = tuple(1.0 / rate for rate in (3.0e4, 4.0e4, 5.0e4, 6.4e4, 8.0e4, 1.0e5, 1.28e5, 1.6e5, 2.0e5))
+#: The largest default step per integrator, s: Newmark's is bounded by stability and its steps per period
+#: only; RK4's own error on the stiff rail modes' accelerations (1.75 % at 1.25e-5 s, 4.7 % at 1.6e-5 s on the
+#: beam rail) and generalized-alpha's period error keep theirs at 1.25e-5 s (validation/step_accuracy.py).
+LARGEST_DEFAULT_STEP_S = {"newmark": STEP_LADDER_S[0], "rk4": 1.25e-5, "generalized-alpha": 1.25e-5}
+#: Default integrator and FD scheme: the accurate configuration, at the model's `default_step_s`. Against the
+#: continuous frequency solver to 2 kHz (the linear multisine cross-check, 400 lines; largest magnitude / phase
+#: error, frequency solver with the discrete symbols, validation/step_accuracy.py) Newmark (Fox-Goodwin) with
+#: BDF4 and the rails' modal damping on the corrected velocity (`cvts_mbs.solvers.track.damping_correction`)
+#: leaves on the refined model at 1/30000 s 0.12 % / 0.08 deg on the wheel-rail force, 0.05 % bogie, 0.90 % /
+#: 0.53 deg wheelset and 0.58 % / 0.46 deg rail acceleration (on Newmark's own velocity: 2.4 % / 2.0 deg rail); on
+#: the beam rail on point pads at 1/64000 s (its 19 kHz pad-attachment modes cap the stable step) below 0.4 %;
+#: RK4 with BDF2 needs h = 1e-5 s for the same (0.64 % / 0.21 deg); generalized-alpha's period error needs
+#: h < 2.5e-6 s.
 DEFAULT_INTEGRATOR = "newmark"
 DEFAULT_FD_SCHEME = "bdf4"
 #: Time-domain engines of `simulate`, the first the default: the co-simulation of the Exudyn vehicle with
@@ -210,6 +217,12 @@ class CoupledForces:
         order; `cvts_mbs.elements.grunwald`)
     input_step_s : spacing of ``contact_input``, s (default h; h / 2 for the half-step stages of RK4)
     input_lead : rows of ``contact_input`` before t = 0 (`contact_input_table`)
+    integrator, damping_velocity : under "newmark" with "corrected" the rails' modal damping acts on the corrected
+        velocity v - kappa h (3 a_{n+1} - 4 a_n + a_{n-1}) as in the co-simulation's track
+        (`cvts_mbs.solvers.track.damping_correction`): the bodies keep 2 zeta omega v and this adds
+        kappa h 2 zeta omega (3 a_{n+1} - 4 a_n + a_{n-1}), with Newmark's a_{n+1} = (q - q_pred) / (beta h^2)
+        from the committed state (`element_forces` with ``acceleration``; not in the start's accelerations,
+        which the track's start computes without it too)
 
     Trial states may lie inside the step (t_{n-1} < t < t_n, explicit Runge-Kutta stages): the FD laws
     are then evaluated at that time (`ZenerStepper.force`'s fraction), the irregularity interpolated.
@@ -222,7 +235,8 @@ class CoupledForces:
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
-                 scheme="gl", input_step_s=None, input_lead=0):
+                 scheme="gl", input_step_s=None, input_lead=0, integrator="generalized-alpha",
+                 damping_velocity="corrected"):
         groups = model.groups
         blocks = model.blocks
         self.vehicle_side = VehicleSide(model, static_q, step_s, contact_input, friction, memory, scheme,
@@ -255,6 +269,12 @@ class CoupledForces:
         self.pad_output = pad_zener_stepper(model, self.step_s, memory, scheme, d0["pad_mean"])   # whole pads, recorded
         self.pad_friction = pad_friction_stepper(model, friction, d0["pad_mean"])
         self._last = None
+        self._kappa = damping_correction(integrator, damping_velocity)
+        self._rail_c = model.damping.diagonal()[self.rails]
+        self._committed_rails = None                                            # q_pred, a_n, a_{n-1}
+        if self._kappa:     # the start's accelerations, as Exudyn's (M = I, v = 0): F - Omega^2 q
+            a = self(q0, np.zeros_like(q0), 0.0)[self.rails] - model.stiffness.diagonal()[self.rails] * q0[self.rails]
+            self._committed_rails = (q0[self.rails] + self.step_s**2 * (0.5 - FOX_GOODWIN[0]) * a, a, a.copy())
 
     @property
     def primary(self):
@@ -282,6 +302,7 @@ class CoupledForces:
         friction = 0.0 if self.pad_friction is None else self.pad_friction.f_max[0] / self.pad_friction.x2[0]
         friction_per_mode = friction * np.sum(self.rail_rows[4 + self.n_dampers:] ** 2, 0)
         stiffness[self.rails] += pad_gain * self.coupling.diagonal() + np.tile(friction_per_mode, 2)
+        stiffness[self.rails] -= 3 * self._kappa * self._rail_c / (FOX_GOODWIN[0] * self.step_s)
         return stiffness, damping
 
     # ------------------------------------------------------------------------------------------
@@ -327,16 +348,26 @@ class CoupledForces:
                            f["pad_friction"].reshape(2, -1).T])
         rail = self.rail_rows.T @ loads + f["pad_modal"].reshape(2, self.n_r).T
         out[self.rails] += rail.T.ravel()
+        if self._committed_rails is not None and t > self.committed_steps * self.step_s:   # in a step, not the start
+            q_pred, a, a_previous = self._committed_rails
+            a_new = (q[self.rails] - q_pred) / (FOX_GOODWIN[0] * self.step_s**2)
+            out[self.rails] += self._kappa * self.step_s * self._rail_c * (3 * a_new - 4 * a + a_previous)
         if not np.all(np.isfinite(out)):
             raise SolverError(f"time integration: non-finite force at t = {t:.6g} s")
         return out
 
-    def element_forces(self, q, v, t, commit=False):
+    def element_forces(self, q, v, t, commit=False, acceleration=None):
         """Element forces (N) by group at (q, v, t): ``secondary`` (4), ``primary`` (8), ``wheel_rail`` (8),
         ``pads`` (2 n_pads, whole pads), ``contact_lost`` (8, bool). With ``commit`` the step is accepted:
-        the GL and Berg histories take this state (once per accepted step)."""
+        the GL and Berg histories take this state (once per accepted step), and the rails' Newmark
+        prediction of the next step its ``acceleration`` (n_q,) (with the corrected damping velocity)."""
         d, f = self._evaluate(q, v, t)
         mean = d["pad_mean"]
+        if commit and self._kappa:
+            a = acceleration[self.rails]
+            beta, h = FOX_GOODWIN[0], self.step_s
+            q_pred = q[self.rails] + h * v[self.rails] + h**2 * (0.5 - beta) * a
+            self._committed_rails = (q_pred, a.copy(), self._committed_rails[1])
         if commit:
             self.primary.commit(d["primary"])
             self.pad_zener.commit(d["pad_modal"])
@@ -536,7 +567,8 @@ class _Recorder:
 
     def __call__(self, q, v, a, t):
         """Post-step of the monolithic engine: commit the step's histories, then `record`."""
-        return self.record(lambda: [np.vstack([q, v, a])], t, self.forces.element_forces(q, v, t, commit=True))
+        return self.record(lambda: [np.vstack([q, v, a])], t,
+                           self.forces.element_forces(q, v, t, commit=True, acceleration=a))
 
     def record(self, state, t, f):
         """One accepted step with element forces f; ``state()`` returns the (3, n_b) blocks of (q, v, a)
@@ -576,8 +608,10 @@ class _Recorder:
             irregularity=self.irregularity[:n], status=status, metadata=metadata)
 
 
-#: Steps per period that the step check asks for at the top of the resolved band (`check_step`).
-STEPS_PER_PERIOD = 10
+#: Steps per period that the step check asks for at the top of the resolved band (`check_step`), per integrator:
+#: Fox-Goodwin's relative period error (omega h)^4 / 480 is 0.25 % at 6; RK4's amplitude error per step
+#: (omega h)^6 / 144 and generalized-alpha's second-order period error need 10 (0.9 % per step, 3 %).
+STEPS_PER_PERIOD = {"newmark": 6, "rk4": 10, "generalized-alpha": 10}
 #: Stability limits omega_max h of the integrators on an undamped oscillator: RK4's on the imaginary axis
 #: (2 sqrt 2), Fox-Goodwin's sqrt 6; generalized-alpha is unconditionally stable.
 STABILITY_LIMITS = {"rk4": 2.0 * np.sqrt(2.0), "newmark": np.sqrt(6.0), "generalized-alpha": np.inf}
@@ -627,17 +661,18 @@ def highest_frequency_rad_s(model):
 def check_step(model, step_s, integrator=DEFAULT_INTEGRATOR):
     """The step must (a) keep the integrator stable at the model's highest natural frequency
     (`highest_frequency_rad_s`, `STABILITY_LIMITS` with `STABILITY_MARGIN`) and (b) resolve the band the results
-    are for, the scenario's frequency band up to the highest retained mode, with `STEPS_PER_PERIOD` steps per
-    period; raises InputError naming ``step_s`` and the rule otherwise."""
+    are for, the scenario's frequency band up to the highest retained mode, with the integrator's
+    `STEPS_PER_PERIOD`; raises InputError naming ``step_s`` and the rule otherwise."""
     scenario = model.scenario
     rail_f_max = (scenario.track.rail_modes_f_max_hz if scenario.rail_model == "solid"
                   else scenario.track.beam_rail_modes_f_max_hz)
     retained = max(rail_f_max, scenario.wheelset_modes_f_max_hz if scenario.wheelset_model == "elastic" else 0.0)
     band = min(scenario.frequency_band_hz[1], retained)
-    resolution = 1.0 / (STEPS_PER_PERIOD * band)
+    steps = STEPS_PER_PERIOD[integrator]
+    resolution = 1.0 / (steps * band)
     if step_s > resolution * (1 + 1e-9):
         raise InputError(f"step_s: must be <= {resolution:.3g} s to resolve {band:g} Hz (the scenario's band up to "
-                         f"its highest retained mode) with {STEPS_PER_PERIOD} steps per period, got {step_s:g}")
+                         f"its highest retained mode) with {steps} steps per period for {integrator}, got {step_s:g}")
     omega = highest_frequency_rad_s(model)
     stability = STABILITY_MARGIN * STABILITY_LIMITS[integrator] / omega
     if step_s > stability * (1 + 1e-9):
@@ -645,16 +680,30 @@ def check_step(model, step_s, integrator=DEFAULT_INTEGRATOR):
                          f"highest natural frequency ({omega / (2 * np.pi):.4g} Hz), got {step_s:g}")
 
 
-def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(), friction=True, memory="fast",
+def default_step_s(model, integrator=DEFAULT_INTEGRATOR):
+    """The model's default time step for the integrator, s: the largest of `STEP_LADDER_S` up to the integrator's
+    `LARGEST_DEFAULT_STEP_S` that `check_step` accepts (refined model under Newmark: 1/30000 s; the beam rail on
+    point pads: 1/64000 s)."""
+    for step in [h for h in STEP_LADDER_S if h <= LARGEST_DEFAULT_STEP_S[integrator] * (1 + 1e-12)][:-1]:
+        try:
+            check_step(model, step, integrator)
+            return step
+        except InputError:
+            pass
+    check_step(model, STEP_LADDER_S[-1], integrator)      # the rule that even the smallest step breaks
+    return STEP_LADDER_S[-1]
+
+
+def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=True, memory="fast",
              record_every=1, progress=True, spectral_radius=0.9, fade_in_s=FADE_IN_S, contact="nonlinear",
              newton_tolerances=NEWTON_TOLERANCES, scheme=DEFAULT_FD_SCHEME, integrator=DEFAULT_INTEGRATOR, engine=None,
-             metadata=None):
+             damping_velocity="corrected", metadata=None):
     """Integrate the coupled model from its static equilibrium over ``duration_s``.
 
     Parameters
     ----------
     model : CoupledModel (`cvts_mbs.model.build_model`)
-    duration_s, step_s : simulated time and time step, s
+    duration_s, step_s : simulated time and time step, s (default `default_step_s` of the integrator)
     profile : vertical irregularity as a function of the rail position (m -> m), or None (smooth)
     defects : (defect, contact indices) pairs (`contact_inputs`)
     friction : Berg friction in primary suspension and pads
@@ -675,6 +724,9 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     engine : "cosim" (Exudyn integrates the vehicle, the track substructure steps the rails in lockstep,
         `cvts_mbs.solvers.cosim`; the default) or "exudyn-monolithic" (every coordinate in Exudyn,
         `CoupledForces`: the reference)
+    damping_velocity : the velocity the rails' modal damping acts on under Newmark
+        (`cvts_mbs.solvers.track.damping_correction`): "corrected" (fourth order, the default) or "integrator"
+        (Newmark's own); both engines
     metadata : extra entries for the result's metadata (scenario file, seed, ...)
 
     Returns
@@ -689,11 +741,12 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
     from ..model import static_equilibrium
 
     duration = float(checks.positive("duration_s", duration_s))
-    step = float(checks.positive("step_s", step_s))
     every = int(checks.positive("record_every", record_every))
     checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP)
     engine = ENGINES[0] if engine is None else checks.choice("engine", engine, ENGINES)
+    step = default_step_s(model, integrator) if step_s is None else float(checks.positive("step_s", step_s))
     check_step(model, step, integrator)
+    damping_correction(integrator, damping_velocity)
     n_steps = int(round(duration / step))
     if n_steps < 1:
         raise InputError(f"duration_s: must be at least one step ({step:g} s), got {duration:g}")
@@ -709,7 +762,7 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
         from .cosim import CosimForces
 
         forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius,
-                             integrator, input_lead=lead)
+                             integrator, input_lead=lead, damping_velocity=damping_velocity)
         recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks())
         recorder.initial(state.q, forces.initial_forces())
 
@@ -719,7 +772,8 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
         bodies, jacobian = flexible[:4], {"jacobian": forces.jacobian()}
     else:
         forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
-                               input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator], input_lead=lead)
+                               input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator], input_lead=lead,
+                               integrator=integrator, damping_velocity=damping_velocity)
         recorder = _Recorder(model, forces, n_steps, every, progress)
         recorder.initial(state.q)
         post_step, bodies, jacobian = recorder, flexible, {"jacobian_diagonal": forces.jacobian_diagonal(model)}
@@ -736,6 +790,7 @@ def simulate(model, duration_s, step_s=DEFAULT_STEP_S, profile=None, defects=(),
             "contact": contact, "contact_model": model.scenario.contact_model,
             "contact_filter": model.scenario.contact_filter, "newton_tolerances": list(newton_tolerances), "scheme": scheme,
             "integrator": integrator, "engine": engine,
+            "damping_velocity": damping_velocity if integrator == "newmark" else "integrator",
             "spectral_radius": spectral_radius,
             "static_wheel_load_N": state.wheel_loads_N.tolist(), "wall_time_s": wall,
             "wall_s_per_step": recorder.wall_s_per_step(), "status": status,

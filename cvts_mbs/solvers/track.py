@@ -20,7 +20,8 @@ These stages need no compliance of R, so the contact rows could be re-evaluated 
 contacts) without refactorising anything; the generalized-alpha path would need H anew.
 
 Generalized-alpha makes the step linear in the new accelerations with the iteration matrix
-``M_eff = I + h gamma r C + h^2 beta r K``. G is block diagonal after a permutation of the modes (pads
+``M_eff = I + h gamma r C + h^2 beta r K`` (under Newmark the modal damping's part h (gamma - 3 kappa) 2 zeta Omega,
+its velocity corrected to fourth order, `damping_correction`). G is block diagonal after a permutation of the modes (pads
 filling a pinned rail periodically), and the track works in that block order throughout; the dampers
 add a low-rank term. So ``M_eff^-1`` is one block-diagonal product and a Woodbury correction, solved
 exactly (no iteration). The end-of-step rail displacements at R are then ``y_free + H g`` with the
@@ -51,6 +52,23 @@ PAD_RANK_TOLERANCE = 1e-12
 FOX_GOODWIN = (1.0 / 12.0, 0.5)
 #: The implicit integrators (`implicit_constants`).
 IMPLICIT_INTEGRATORS = ("generalized-alpha", "newmark")
+#: The velocity the rails' modal damping acts on under Newmark (`damping_correction`): "corrected" (fourth order,
+#: the default) or "integrator" (Newmark's own, second order: the monolithic engine's).
+DAMPING_VELOCITIES = ("corrected", "integrator")
+
+
+def damping_correction(integrator, damping_velocity="corrected"):
+    """kappa of the rails' modal damping velocity v* = v_{n+1} - kappa h (3 a_{n+1} - 4 a_n + a_{n-1}).
+
+    Newmark's velocity with gamma = 1/2 is the trapezoidal rule on the accelerations, v_{n+1} = v + (h^2 / 12) a'
+    + O(h^4) (symbol i omega (1 - (omega h)^2 / 12)); subtracting h^2 / 12 times the second-order backward
+    difference of a' leaves O(h^4): kappa = 1/24 ("corrected", Newmark only; relative symbol error 5e-4 at
+    omega h = 0.39 against 1.3e-2 without). Stable with Fox-Goodwin for omega h up to 2.41 at a damping ratio
+    of 0.02 (2.35 at 0.05; the scalar mode's amplification matrix), against sqrt(6) = 2.45 undamped, so it is
+    kept to the rails' light modal damping: the end dampers act on Newmark's velocity. 0 otherwise.
+    """
+    checks.choice("damping_velocity", damping_velocity, DAMPING_VELOCITIES)
+    return 1.0 / 24.0 if integrator == "newmark" and damping_velocity == "corrected" else 0.0
 
 
 def implicit_constants(integrator, spectral_radius=0.9):
@@ -114,18 +132,21 @@ class TrackSubstructure:
     spectral_radius : generalized-alpha rho_inf
     memory, scheme : the pads' FD memory and time discretisation (`FractionalZener.stepper`)
     integrator : the implicit integrator of the one-step solve (`implicit_constants`; the RK4 stages do not use it)
+    damping_velocity : what the rails' modal damping acts on under Newmark (`damping_correction`)
 
     ``rows`` (n_R, n_r) = [rail top at the 4 contacts; pad means] and ``compliance`` (n_R, n_R) H, in the
     model's mode order; the state ``q``, ``v``, ``a`` (2, n_r) is in the block order ``order``.
     """
 
-    def __init__(self, model, static_q, step_s, spectral_radius, memory="fast", scheme="gl", integrator="generalized-alpha"):
+    def __init__(self, model, static_q, step_s, spectral_radius, memory="fast", scheme="gl", integrator="generalized-alpha",
+                 damping_velocity="corrected"):
         rail0, rail1 = model.blocks["rail_0"], model.blocks["rail_1"]
         self.n_r = rail0.stop - rail0.start
         h = float(checks.positive("step_s", step_s))
         alpha_m, alpha_f, gamma, beta = implicit_constants(integrator, spectral_radius)
         r = (1 - alpha_f) / (1 - alpha_m)
-        self.constants = np.array([h, alpha_m, alpha_f, gamma, beta, r])
+        kappa = damping_correction(integrator, damping_velocity)
+        self.constants = np.array([h, alpha_m, alpha_f, gamma, beta, r, kappa])
         coupling, pad_rows = pad_coupling(model)
         groups = rail_blocks(coupling)
         self.order = order = np.concatenate(groups)                         # block order of the modes
@@ -159,7 +180,7 @@ class TrackSubstructure:
         self.pad_zener = pad_zener_stepper(model, h, memory, scheme, self._directions(q0).ravel())
         gain = float(self.pad_zener.tangent()[0])
         self.stiffness_blocks = blocks.pack([gain * g for g in truncated])
-        diagonal = 1 + h * gamma * r * self.modal_c + h**2 * beta * r * self.omega2
+        diagonal = 1 + h * (gamma * r - 3 * kappa) * self.modal_c + h**2 * beta * r * self.omega2
         self.inverse_blocks = blocks.pack([
             np.linalg.inv(h**2 * beta * r * gain * g + np.diag(diagonal[o:o + k]))
             for g, o, k in zip(truncated, self.offsets, self.sizes)])
@@ -175,6 +196,7 @@ class TrackSubstructure:
         self.compliance = h**2 * beta * r * (rows @ response.T)
         self.gravity = gravity
         self.q, self.v, self.a, self.aux = q0.copy(), np.zeros(q0.shape), np.zeros(q0.shape), np.zeros(q0.shape)
+        self.a_previous = np.zeros(q0.shape)
         self._scratch = [np.zeros(q0.shape) for _ in range(4)]              # aux_base, q_pred, v_pred, a_free
         self._y_free = np.zeros((2, rows.shape[0]))
         self._stages = [(np.zeros(q0.shape), np.zeros(q0.shape)) for _ in range(4)]   # RK4: (v, a) per stage
@@ -264,14 +286,14 @@ class TrackSubstructure:
         static = self._static_load()
         self.a = static - self.omega2 * self.q + loads @ self._rows
         self.a -= self._block(self.stiffness_blocks, self.q)
-        self.aux = self.a.copy()
+        self.aux, self.a_previous = self.a.copy(), self.a.copy()
         self._static = static
         return self.q @ self._rows.T
 
     def predict(self):
         """Free step (g = 0): stores it and returns the rail displacements at R, y_free (2, n_R), m."""
         aux_base, q_pred, v_pred, a_free = self._scratch
-        track_predict(self.constants, self.q, self.v, self.a, self.aux, self._static, self.modal_c, self.omega2,
+        track_predict(self.constants, self.q, self.v, self.a, self.a_previous, self.aux, self._static, self.modal_c, self.omega2,
                       self.offsets, self.sizes, self.stiffness_blocks, self.inverse_blocks, self.damper_shapes,
                       self.damper_c, self.woodbury_ut, self.woodbury_w, self._rows, aux_base, q_pred, v_pred, a_free,
                       self._y_free)
@@ -282,7 +304,7 @@ class TrackSubstructure:
         the pads' FD history; returns the rail displacements at R (2, n_R), m."""
         aux_base, q_pred, v_pred, a_free = self._scratch
         track_accept(self.constants, np.ascontiguousarray(loads), self.load_response_t, aux_base, q_pred, v_pred,
-                     a_free, self.q, self.v, self.a, self.aux)
+                     a_free, self.q, self.v, self.a, self.a_previous, self.aux)
         self.pad_zener.commit(self._directions(self.q).ravel())
         self._static = self._static_load()
         return self._y_free + loads @ self.compliance.T
