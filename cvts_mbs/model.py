@@ -57,6 +57,9 @@ class Track:
     end_damper_zone_m: float = 0.0
     end_damper_spacing_m: float = 0.1575
     end_damper_max_N_s_m: float = 0.0
+    fe3d_element_size_m: float | None = None
+    fe3d_section_size_m: float | None = None
+    fe3d_modes_f_max_hz: float | None = None
 
     @classmethod
     def from_spec(cls, spec):
@@ -266,9 +269,11 @@ class CoupledModel:
 
 def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positions_m=None):
     """The rail's modal basis for the scenario (cached): the solid rail by the semi-analytical
-    waveguide model (exact 3D elasticity, pinned ends) or the Timoshenko beam with pinned ends.
+    waveguide model (``solid``: exact 3D elasticity, pinned ends, half section), the 3D solid FE rail
+    (``fe3d``: `cvts_mbs.modal.solid.track_rail_basis`, pinned ends, full section, the contacts at
+    ``contact.lateral_offset_m``) or the Timoshenko beam with pinned ends (``beam``).
     With ``contact_positions_m`` the basis carries the residual flexibility of its discarded modes
-    at the running surface there (``metadata["residual_flexibility"]``; for the solid, the structural
+    at the running surface there (``metadata["residual_flexibility"]``; for the solids, the structural
     part only: the contact-zone deformation is in the Hertz law).
 
     The beam basis also carries one static residual attachment vector per pad-coupling class (the
@@ -279,6 +284,7 @@ def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positi
     """
     from .modal.beam import beam_rail_basis
     from .modal.cache import cached_basis
+    from .modal.solid import track_rail_basis
     from .modal.waveguide import waveguide_rail_basis
 
     track = scenario.track
@@ -291,11 +297,34 @@ def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positi
                       f_max_hz=track.rail_modes_f_max_hz, half=True, output_positions_m=positions,
                       pad_stations=track.pad_stations, **common)
         builder = waveguide_rail_basis
+    elif scenario.rail_model == "fe3d":
+        missing = [key for key in FE3D_TRACK_KEYS if getattr(track, key) is None]
+        if missing:
+            raise InputError(f"{track.name}: {missing[0]}: required for rail_model = 'fe3d'")
+        inputs = dict(profile=scenario.rail, element_size_m=track.fe3d_element_size_m,
+                      section_size_m=track.fe3d_section_size_m, f_max_hz=track.fe3d_modes_f_max_hz,
+                      pad_stations=track.pad_stations, output_positions_m=positions,
+                      contact_lateral_offset_m=scenario.spec.contact.lateral_offset_m, **common)
+        builder = track_rail_basis
     else:
         inputs = dict(profile=scenario.rail, ends="pinned", element_size_m=track.rail_element_size_m,
                       f_max_hz=track.beam_rail_modes_f_max_hz, planes=["vertical"], pad_residual=True, **common)
         builder = beam_rail_basis
     return cached_basis(builder, inputs, cache_dir, depends_on=rail_model_files(scenario))
+
+
+#: Track keys of the 3D solid FE rail (rail model ``fe3d``).
+FE3D_TRACK_KEYS = ("fe3d_element_size_m", "fe3d_section_size_m", "fe3d_modes_f_max_hz")
+
+
+def contact_shapes(rail, contact_x, side):
+    """Rail shapes (n_c, n_r) under the contacts of rail ``side`` (0 right, 1 left): the basis' contact
+    points ``contacts_<side>`` where it has them (``fe3d``: off the centre line by the lateral offset),
+    else its running surface at ``contact_x``."""
+    name = f"contacts_{side}"
+    if name in rail.node_sets:
+        return rail.shapes_at(name)
+    return rail.shapes_along("running_surface", contact_x)
 
 
 def rail_model_files(scenario):
@@ -307,7 +336,7 @@ def rail_model_files(scenario):
         raise InputError("rail: the rail bases read the rail file by its name; a rail table given inline or changed "
                          "by an override is not supported")
     files = [scenario.spec.rail.source_file]
-    if scenario.rail_model == "solid":
+    if scenario.rail_model in ("solid", "fe3d"):
         files.append(str(profile_path(scenario.rail)))
     return files
 
@@ -438,11 +467,11 @@ def build_model(scenario, cache_dir=None):
     damper_rows = sp.hstack([sp.csr_matrix((2 * damper_x.size, blocks["rail_0"].start)), damper_rows],
                             format="csr")
 
-    rail_top = rail.shapes_along("running_surface", contact_x)      # (4, n_r)
+    rail_top = [contact_shapes(rail, contact_x, side) for side in (0, 1)]      # (4, n_r) per rail
     contact_entries = []
     for k in range(8):
         j, side = divmod(k, 2)
-        contact_entries.append((k, blocks[f"rail_{side}"], rail_top[j]))
+        contact_entries.append((k, blocks[f"rail_{side}"], rail_top[side][j]))
         contact_entries.append((k, blocks[f"wheelset_{j}"], -wheel[side]))
     contacts = rows_matrix(contact_entries, 8)
 
@@ -525,7 +554,7 @@ def output_rows(blocks, n_q, vehicle, wheel, rail, contact_x):
         "car_body": matrix([(0, blocks["vehicle"], unit[0])], 1),
         "bogie": matrix([(0, blocks["vehicle"], unit[3]), (1, blocks["vehicle"], unit[6])], 2),
         "wheelset": matrix([(k, blocks[f"wheelset_{k // 2}"], wheel[k % 2]) for k in range(8)], 8),
-        "rail_contact": matrix([(k, blocks[f"rail_{k % 2}"], rail.shapes_along("running_surface", [contact_x[k // 2]])[0])
+        "rail_contact": matrix([(k, blocks[f"rail_{k % 2}"], contact_shapes(rail, contact_x, k % 2)[k // 2])
                                 for k in range(8)], 8),
     }
     for point in ("railhead_edge", "railhead", "web", "foot", "foot_edge"):

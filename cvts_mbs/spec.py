@@ -35,7 +35,9 @@ from .elements.grunwald import SCHEMES
 from .errors import InputError
 
 #: The coupled model's choices (`cvts_mbs.model`).
-RAIL_MODELS = ("solid", "beam")
+RAIL_MODELS = ("solid", "beam", "fe3d")
+#: Rail models whose contacts may lie off the rail's centre line (``contact.lateral_offset_m``).
+LATERAL_RAIL_MODELS = ("fe3d",)
 WHEELSET_MODELS = ("elastic", "rigid")
 SUPPORTS = ("surface", "point")
 #: Time-domain engines (`cvts_mbs.solvers.time_domain.simulate`): the co-simulation first (the default).
@@ -402,6 +404,9 @@ class TrackFile(ModelFile):
     end_damper_zone_m: NonNegative
     end_damper_spacing_m: Positive
     end_damper_max_N_s_m: NonNegative
+    fe3d_element_size_m: Positive | None = None
+    fe3d_section_size_m: Positive | None = None
+    fe3d_modes_f_max_hz: Positive | None = None
 
 
 def read_track(reference):
@@ -429,13 +434,17 @@ class ContactTable(Table):
 
     Winkler defaults: a zone of +-20 mm holds the smooth contact up to the approach L^2 / 2R, ~11 times the
     static load of the high-speed car (X0 = 9.0 mm at 70 kN); 128 cells are 0.31 mm wide, 57 across the static
-    zone, a force error within 1 / 57^2 = 3e-4 (`cvts_mbs.elements.contact_models` notes)."""
+    zone, a force error within 1 / 57^2 = 3e-4 (`cvts_mbs.elements.contact_models` notes).
+
+    ``lateral_offset_m``: the contact point's offset from the rail's centre line, positive towards the track centre
+    on both rails (rail models of `LATERAL_RAIL_MODELS` only)."""
 
     tread: Literal[TREADS] = "conical"
     model: Literal[CONTACT_MODELS] = "hertz"
     contact_filter: Annotated[bool, Strict()] = False
     winkler_cells: Count = 128
     winkler_zone_half_length_m: Positive = 0.02
+    lateral_offset_m: Number = 0.0
 
     @model_validator(mode="after")
     def _filter_once(self):
@@ -506,6 +515,18 @@ class ModelSpec(ModelFile):
 
             load_defects(tables, wheelset.wheelset.geometry.wheel_radius_m, source=(info.context or {}).get("source", ""))
         return tables
+
+    @model_validator(mode="after")
+    def _lateral_offset(self):
+        offset = self.contact.lateral_offset_m
+        if offset != 0 and self.options.rail_model not in LATERAL_RAIL_MODELS:
+            raise rule_error("field", f"contact.lateral_offset_m: must be 0 with options.rail_model = "
+                                      f"{self.options.rail_model!r} (an off-centre contact needs the full section: "
+                                      f"{', '.join(LATERAL_RAIL_MODELS)}), got {offset!r}")
+        if abs(offset) >= self.rail.section.head_width_m / 2:
+            raise rule_error("field", f"contact.lateral_offset_m: must lie within the rail head "
+                                      f"(|offset| < {self.rail.section.head_width_m / 2:g} m), got {offset!r}")
+        return self
 
     @model_validator(mode="after")
     def _crown_for_the_filter(self):

@@ -673,7 +673,8 @@ def _solve_families(build, families, n_modes, f_max_hz, factorisation, loads=Non
 
 def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=0.03, section_size_m=0.008,
                      n_modes=None, f_max_hz=None, half=False, pad_positions_m=None, pad_length_m=0.15,
-                     support="surface", rail=None, factorisation="auto", load_patches=None):
+                     support="surface", rail=None, factorisation="auto", load_patches=None, output_positions_m=None,
+                     pad_stations=None, contact_points=None, consistent_patches=False):
     """Modal basis of the solid rail (paper §2.2.2, Eq. 18-25; the modes of Fig. 4).
 
     Parameters
@@ -687,14 +688,32 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
     pad_length_m : float
         Railpad length along the rail (surface support), m.
     support : {"surface", "point"}
-        Surface: all foot-bottom nodes with |x - x_k| <= pad_length_m / 2 (paper Eq. 31-32);
-        point: the foot-bottom centre node nearest to x_k.
+        Surface: all foot-bottom nodes with |x - x_k| <= pad_length_m / 2 (paper Eq. 31-32), or with
+        ``pad_stations`` the foot-bottom line at stations; point: the foot-bottom centre node nearest
+        to x_k (at x_k itself with ``pad_stations``).
     factorisation : {"auto", "pardiso", "superlu"}
+    output_positions_m : sequence of float, optional
+        Further positions along the rail, m, at which the five section points are stored (added to
+        their line node sets), interpolated within their element by its quadratic shape functions
+        along x (the FE field itself, not a fit).
+    pad_stations : int, optional
+        Surface support at the layout of `cvts_mbs.modal.waveguide.WaveguideModes.basis`: the
+        foot-bottom nodes over the full width at ``pad_stations`` x-stations, the midpoints of equal
+        parts of each pad (interpolated along x as ``output_positions_m``), station by station, nodes
+        by ascending y; metadata ``pad_layout`` gives each pad node's share of a uniform pad pressure
+        (the consistent weights 1/6, 4/6, 1/6 of the quadratic foot-bottom edges over y, times
+        1 / pad_stations). Point support: the foot-bottom centre at x_k.
+    contact_points : dict, optional
+        name -> (x_m, y_m): a point of the running surface (the head-top outline at lateral position
+        y_m, interpolated along its quadratic edge and along x), stored as a one-node set ``name``.
     load_patches : dict, optional
-        name -> (x_m, half_length_m, half_width_m): a uniform vertical pressure on the running surface,
-        on the ``head_top`` nodes (`profiles.HEAD_TOP_BAND_M`) with |x - x_m| <= half_length_m and
-        |y| <= half_width_m, as nodal weights (sum 1; trapezoid rule over their distinct x, and over
-        their distinct y per x). A point load on a solid has a singular displacement that no
+        name -> (x_m, half_length_m, half_width_m) or (x_m, half_length_m, half_width_m, y_m): a
+        uniform vertical pressure on the running surface, on the ``head_top`` nodes
+        (`profiles.HEAD_TOP_BAND_M`) with |x - x_m| <= half_length_m and |y - y_m| <= half_width_m
+        (y_m = 0 if not given), as nodal weights (sum 1; trapezoid rule over their distinct x, and over
+        their distinct y per x; with ``consistent_patches`` the consistent load of the pressure on the
+        head-top element faces: it converges as the mesh is refined, and the nodes of faces the patch
+        covers in part carry weights too, some negative). A point load on a solid has a singular displacement that no
         truncated modal sum converges to; a patch load does, and its residual flexibility (the
         static compliance, weighted u_z per unit total force, of the modes the basis leaves out:
         F^T K^-1 F - sum_r (F^T phi_r)^2 / omega_r^2, from one more solve per family with the
@@ -729,6 +748,18 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
     if np.any((pads < 0) | (pads > length_m)):
         raise InputError(f"pad_positions_m: must lie in [0, length_m = {length_m:g}] m")
     patches = _check_patches(load_patches, length_m)
+    contacts = _check_contact_points(contact_points, length_m)
+    if set(contacts) & set(patches):
+        raise InputError(f"contact_points: names must differ from the load patches', got {sorted(set(contacts) & set(patches))}")
+    outputs = np.atleast_1d(checks.as_finite_array("output_positions_m", [] if output_positions_m is None
+                                                   else output_positions_m)).astype(float)
+    if np.any((outputs < 0) | (outputs > length_m)):
+        raise InputError(f"output_positions_m: must lie in [0, length_m = {length_m:g}] m")
+    if pad_stations is not None:
+        pad_stations = int(checks.positive("pad_stations", pad_stations))
+        if support == "surface" and (np.any(pads - pad_length_m / 2 < 0) or np.any(pads + pad_length_m / 2 > length_m)):
+            raise InputError(f"pad_positions_m: each pad (length {pad_length_m:g} m) must lie on the rail "
+                             f"[0, {length_m:g}] m")
 
     section = profiles.section_mesh(profile, section_size_m, half=True)
     rail_data, density = _material(profile, rail, section)
@@ -741,7 +772,8 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
     if n_modes is not None and n_modes >= n_dof:
         raise InputError(f"n_modes: must be below the number of DOFs {n_dof}, got {n_modes}")
     layer_x = np.arange(n_layers) * dx / 2
-    stored, node_sets, patch_weights = _stored_nodes(section, layer_x, pads, pad_length_m, support, patches)
+    stored, interpolation, node_sets, patch_weights, pad_layout = _stored_nodes(
+        section, layer_x, pads, pad_length_m, support, patches, outputs, pad_stations, contacts, consistent_patches)
     layer, sec, mirrored_y = stored.T
     mirrored_x = split_x & (layer >= n_sub_layers)
     sub_layer = np.where(mirrored_x, n_layers - 1 - layer, layer)
@@ -759,10 +791,11 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
         position[free] = np.arange(free.size)
         loads = np.zeros((free.size, len(patches)))
         for column, name in enumerate(patches):
-            rows = node_sets[name]
+            row_weights = interpolation[node_sets[name]].T @ patch_weights[name]
+            rows = np.flatnonzero(row_weights)
             target = position[3 * (sub_layer[rows] * n_sec + sec[rows]) + 2]
             held = target < 0
-            np.add.at(loads[:, column], target[~held], (patch_weights[name] * mirror_sign(family)[rows, 2])[~held])
+            np.add.at(loads[:, column], target[~held], (row_weights[rows] * mirror_sign(family)[rows, 2])[~held])
         return loads
 
     layer_k, layer_m = assemble_slab(section, dx, 1, rail_data.youngs_modulus_Pa, rail_data.poisson_ratio, density)
@@ -811,12 +844,16 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
         classes = ["rigid_body" if f < RIGID_BODY_HZ else c for f, c in zip(frequencies, classes)]
     coordinates = np.column_stack([layer_x[layer], section.nodes[sec]])
     coordinates[mirrored_y == 1, 1] *= -1.0
+    coordinates = interpolation @ coordinates
+    shapes = (interpolation @ shapes.reshape(stored.shape[0], -1)).reshape(-1, 3, frequencies.size)
 
     inputs = dict(profile=str(profile), outline=profiles.rail_outline(profile).round(10).tolist(),
                   rail=dataclasses.asdict(rail_data) | {"source_file": None}, length_m=length_m,
                   ends=ends, element_size_m=element_size_m, section_size_m=float(section_size_m),
                   n_modes=n_modes, f_max_hz=f_max_hz, half=half, pad_positions_m=pads.tolist(),
-                  pad_length_m=pad_length_m, support=support, load_patches=patches, model="solid hex27 v2")
+                  pad_length_m=pad_length_m, support=support, load_patches=patches, model="solid hex27 v2",
+                  output_positions_m=outputs.tolist(), pad_stations=pad_stations, contact_points=contacts,
+                  consistent_patches=bool(consistent_patches))
     metadata = dict(body="rail", model="solid", profile=str(profile), length_m=length_m, ends=ends,
                     element_size_m=float(dx), section_size_m=float(section_size_m),
                     element_type="hex27 (triquadratic Lagrange), section QUAD_9", n_dof=int(n_dof),
@@ -825,11 +862,11 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
                     material=dict(youngs_modulus_Pa=rail_data.youngs_modulus_Pa, poisson_ratio=rail_data.poisson_ratio,
                                   density_kg_m3=density, mass_per_length_kg_m=rail_data.mass_per_length_kg_m),
                     section=dataclasses.asdict(section.properties()), support=support, pad_length_m=pad_length_m,
-                    pad_positions_m=pads.tolist(), mode_symmetry=symmetry,
-                    load_patches={name: dict(x_m=x, half_length_m=a, half_width_m=b,
+                    pad_positions_m=pads.tolist(), pad_layout=pad_layout, mode_symmetry=symmetry,
+                    load_patches={name: dict(x_m=x, half_length_m=a, half_width_m=b, y_m=y,
                                              weights=patch_weights[name].tolist(),
                                              residual_flexibility_m_per_N=float(r))
-                                  for (name, (x, a, b)), r in zip(patches.items(), residual)},
+                                  for (name, (x, a, b, y)), r in zip(patches.items(), residual)},
                     input_hash=basis_module.input_hash(inputs))
     return basis_module.ModalBasis(frequencies_hz=frequencies, shapes=shapes, coordinates=coordinates,
                                    node_sets=node_sets, mode_classes=classes, metadata=metadata)
@@ -843,12 +880,26 @@ def _check_patches(load_patches, length_m):
         taken = (*profiles.SECTION_POINTS, "running_surface")
         if not isinstance(name, str) or name in taken or name.startswith("pad_"):
             raise InputError(f"load_patches: names must be strings other than the basis's node sets, got {name!r}")
-        values = np.atleast_1d(checks.non_negative(field, value)).astype(float)
-        if values.shape != (3,) or values[0] > length_m:
-            raise InputError(f"{field}: must be (x_m, half_length_m, half_width_m) with 0 <= x_m <= "
-                             f"{length_m:g} m, got {value!r}")
-        patches[name] = tuple(float(v) for v in values)
+        values = np.atleast_1d(checks.as_finite_array(field, value)).astype(float)
+        if values.shape not in ((3,), (4,)) or np.any(values[:3] < 0) or values[0] > length_m:
+            raise InputError(f"{field}: must be (x_m, half_length_m, half_width_m[, y_m]) with 0 <= x_m <= "
+                             f"{length_m:g} m and half sizes >= 0, got {value!r}")
+        patches[name] = (*(float(v) for v in values[:3]), float(values[3]) if values.size == 4 else 0.0)
     return patches
+
+
+def _check_contact_points(contact_points, length_m):
+    """{name: (x_m, y_m)} as floats; InputError naming the field."""
+    points = {}
+    for name, value in (contact_points or {}).items():
+        field = f"contact_points[{name!r}]"
+        if not isinstance(name, str) or name in (*profiles.SECTION_POINTS, "running_surface") or name.startswith("pad_"):
+            raise InputError(f"contact_points: names must be strings other than the basis's node sets, got {name!r}")
+        values = np.atleast_1d(checks.as_finite_array(field, value)).astype(float)
+        if values.shape != (2,) or not 0 <= values[0] <= length_m:
+            raise InputError(f"{field}: must be (x_m, y_m) with 0 <= x_m <= {length_m:g} m, got {value!r}")
+        points[name] = (float(values[0]), float(values[1]))
+    return points
 
 
 def _trapezoid_shares(values):
@@ -870,42 +921,280 @@ def _full_width_rows(section, layers, nodes):
     return np.column_stack([np.repeat(layers, per_layer.shape[0]), np.tile(per_layer, (len(layers), 1))])
 
 
-def _stored_nodes(section, layer_x_m, pads, pad_length_m, support, patches):
-    """(n, 3) rows (node layer, half-section node, mirrored onto y < 0: 0/1) of the nodes kept in the
-    basis, the node sets indexing them, and the weights of each load patch's nodes."""
+def _along_x(layer_x_m, x_m):
+    """Node layers and weights (3,) of the quadratic shape functions along x at ``x_m`` (the element's
+    three node layers; one layer with weight 1 where ``x_m`` is on a layer)."""
+    on_layer = np.flatnonzero(np.abs(layer_x_m - x_m) <= 1e-9)
+    if on_layer.size:
+        return on_layer[:1], np.ones(1)
+    n_elements = (layer_x_m.size - 1) // 2
+    element = min(int(x_m // (2 * layer_x_m[1])), n_elements - 1)
+    xi = (x_m - layer_x_m[2 * element]) / (2 * layer_x_m[1])
+    return 2 * element + np.arange(3), np.array([(1 - xi) * (1 - 2 * xi), 4 * xi * (1 - xi), xi * (2 * xi - 1)])
+
+
+def _head_top_edges(section):
+    """The quadratic outline edges of the head top over the full width: (nodes (3,), mirrored 0/1, y (3,))
+    each, the nodes in edge order (end, mid-side, end)."""
+    top = set(section.node_sets["head_top"].tolist())
+    reference = profiles.QUAD9_REFERENCE
+    sides = [np.flatnonzero(reference[:, axis] == value)[np.argsort(reference[reference[:, axis] == value, 1 - axis])]
+             for axis in (0, 1) for value in (-1, 1)]
+    edges = []
+    for element in section.elements:
+        for side in sides:
+            nodes = element[side]
+            if all(n in top for n in nodes):
+                y = section.nodes[nodes, 0]
+                edges.append((nodes, 0, y))
+                if np.max(y) > 1e-12:
+                    edges.append((nodes, 1, -y))
+    return edges
+
+
+def _edge_weights(y_ends, y_m):
+    """Shape-function weights (3,) at lateral position ``y_m`` on a quadratic edge whose nodes lie at
+    ``y_ends`` (end, mid-side, end; y(s) = sum_a L_a(s) y_a on s in [-1, 1], solved for s)."""
+    a, b, c = (y_ends[0] + y_ends[2]) / 2 - y_ends[1], (y_ends[2] - y_ends[0]) / 2, y_ends[1] - y_m
+    roots = np.roots([a, b, c]) if abs(a) > 1e-12 * abs(b) else np.array([-c / b])
+    s = float(np.real(roots[np.argmin(np.abs(np.real(roots)) + np.abs(np.imag(roots)))]))
+    return np.array([s * (s - 1) / 2, 1 - s * s, s * (s + 1) / 2])
+
+
+def _head_top_weights(section, y_m):
+    """Half-section nodes, mirrored flag and weights (3,) of the head-top outline at lateral position y_m
+    (the quadratic outline edge through it)."""
+    for nodes, mirrored, y in _head_top_edges(section):
+        if min(y) - 1e-12 <= y_m <= max(y) + 1e-12:
+            return nodes, mirrored, _edge_weights(y, y_m)
+    raise InputError(f"contact_points: y_m = {y_m:g} m is not on the head top (the outline band "
+                     f"{profiles.HEAD_TOP_BAND_M:g} m below the top)")
+
+
+#: Gauss-Legendre points and weights on [0, 1] (3 points: exact for the quadratic shape functions times a
+#: uniform pressure, and for the quadratic edge geometry to within its curvature).
+_GAUSS_POINTS = (1 + np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])) / 2
+_GAUSS_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18
+
+
+def _consistent_strip(section, layer_x_m, x_m, half_length_m, y_m, half_width_m):
+    """Rows (layer, half-section node, mirrored) and weights (sum 1) of the consistent nodal load of a
+    uniform vertical pressure (unit total force) on the head top over |x - x_m| <= half_length_m,
+    |y - y_m| <= half_width_m (y as the surface's projection): 3-point Gauss quadrature of the shape
+    functions over each element's covered part along x and each outline edge's covered part across."""
+    along = {}
+    x0, x1 = max(x_m - half_length_m, 0.0), min(x_m + half_length_m, layer_x_m[-1])
+    dx = 2 * layer_x_m[1]
+    for element in range(int(x0 // dx), min(int(np.ceil(x1 / dx)), (layer_x_m.size - 1) // 2)):
+        lo, hi = max(x0, element * dx), min(x1, (element + 1) * dx)
+        for point, weight in zip(lo + (hi - lo) * _GAUSS_POINTS, (hi - lo) * _GAUSS_WEIGHTS):
+            layers, shape = _along_x(layer_x_m, point)
+            for layer, value in zip(layers, shape):
+                along[layer] = along.get(layer, 0.0) + weight * value
+    across = {}
+    for nodes, mirrored, y in _head_top_edges(section):
+        lo, hi = max(y_m - half_width_m, min(y)), min(y_m + half_width_m, max(y))
+        if hi <= lo:
+            continue
+        for point, weight in zip(lo + (hi - lo) * _GAUSS_POINTS, (hi - lo) * _GAUSS_WEIGHTS):
+            for node, value in zip(nodes, _edge_weights(y, point)):
+                key = (int(node), mirrored if section.nodes[node, 0] > 1e-12 else 0)
+                across[key] = across.get(key, 0.0) + weight * value
+    if not along or not across:
+        raise InputError(f"load_patches: the strip at x = {x_m:g}, y = {y_m:g} m covers no head-top surface")
+    rows = np.array([(layer, node, mirrored) for layer in along for node, mirrored in across])
+    weights = np.array([a * c for a in along.values() for c in across.values()])
+    return rows, weights / weights.sum()
+
+
+def _foot_bottom_line(section):
+    """Half-section nodes of the foot bottom over the full width by ascending y, whether each is the
+    mirror image (y < 0), and their shares of a uniform line pressure (consistent weights of the
+    quadratic edges: 1/6, 4/6, 1/6 of each edge's width; sum 1)."""
+    nodes = section.node_sets["foot_bottom"]
+    nodes = nodes[np.argsort(section.nodes[nodes, 0])]
+    images = nodes[section.nodes[nodes, 0] > 0][::-1]
+    line = np.concatenate([images, nodes])
+    mirrored = np.concatenate([np.ones(images.size, int), np.zeros(nodes.size, int)])
+    y = section.nodes[line, 0] * np.where(mirrored == 1, -1.0, 1.0)
+    if y.size % 2 != 1:
+        raise SolverError("section mesh: the foot bottom is not a chain of quadratic edges")
+    widths = y[2::2] - y[:-2:2]
+    weights = np.zeros(y.size)
+    for offset, share in enumerate((1 / 6, 4 / 6, 1 / 6)):
+        np.add.at(weights, np.arange(offset, y.size - 2 + offset, 2), share * widths)
+    return line, mirrored, weights / weights.sum()
+
+
+def _point(layers, along, nodes, mirrored, across):
+    """A stored point as rows (layer, half-section node, mirrored) and weights: the products of the
+    weights ``along`` x (per layer) and ``across`` the section (per node)."""
+    rows = np.array([(layer, node, mirrored) for layer in layers for node in nodes])
+    return rows, np.outer(along, across).ravel()
+
+
+def _stored_nodes(section, layer_x_m, pads, pad_length_m, support, patches, output_positions_m=(),
+                  pad_stations=None, contact_points=None, consistent_patches=False):
+    """The stored points and their node sets.
+
+    Returns
+    -------
+    rows : (n_rows, 3) mesh nodes (node layer, half-section node, mirrored onto y < 0: 0/1) whose values
+        the stored points combine
+    interpolation : (n_points, n_rows) csr_matrix, each stored point's weights on the rows (one 1 for a
+        mesh node)
+    node_sets : name -> (k,) indices into the stored points
+    patch_weights : name -> (k,) weights of each load patch's points
+    pad_layout : dict or None, ``node_weights`` of each pad's points with ``pad_stations``
+    """
     n_layers = layer_x_m.size
-    layers = np.arange(n_layers)
-    requests = {name: np.column_stack([layers, np.full(n_layers, section.points[name]), np.zeros(n_layers, int)])
-                for name in profiles.SECTION_POINTS}
+    requests = {}
+
+    def node(layer, section_node, mirrored=0):
+        return np.array([[layer, section_node, mirrored]]), np.ones(1)
+
+    extra_x = [x for x in np.unique(np.atleast_1d(output_positions_m).astype(float))
+               if np.min(np.abs(layer_x_m - x)) > 1e-9]
+    line_x = np.concatenate([layer_x_m, extra_x])
+    for name in profiles.SECTION_POINTS:
+        points = [node(layer, section.points[name]) for layer in range(n_layers)]
+        points += [_point(*_along_x(layer_x_m, x), [section.points[name]], 0, [1.0]) for x in extra_x]
+        requests[name] = [points[k] for k in np.argsort(line_x, kind="stable")]
+    pad_layout = None
+    if pad_stations is not None and support == "surface":
+        line, mirrored, shares = _foot_bottom_line(section)
+        offsets = (np.arange(pad_stations) + 0.5) / pad_stations * pad_length_m - pad_length_m / 2
+        for k, x in enumerate(pads):
+            requests[f"pad_{k}"] = [_point(*_along_x(layer_x_m, x + offset), [n], m, [1.0])
+                                    for offset in offsets for n, m in zip(line, mirrored)]
+        pad_layout = dict(station_offsets_m=offsets.tolist(), nodes_per_pad=int(line.size * pad_stations),
+                          node_weights=np.tile(shares / pad_stations, pad_stations).tolist())
     for k, x in enumerate(pads):
+        if f"pad_{k}" in requests:
+            continue
         if support == "point":
-            rows = np.array([[np.argmin(np.abs(layer_x_m - x)), section.points["foot"], 0]])
+            requests[f"pad_{k}"] = ([_point(*_along_x(layer_x_m, x), [section.points["foot"]], 0, [1.0])]
+                                    if pad_stations is not None else
+                                    [node(np.argmin(np.abs(layer_x_m - x)), section.points["foot"])])
         else:
             near = np.flatnonzero(np.abs(layer_x_m - x) <= pad_length_m / 2 + 1e-9)
             if near.size == 0:
                 near = np.array([np.argmin(np.abs(layer_x_m - x))])
-            rows = _full_width_rows(section, near, section.node_sets["foot_bottom"])
-        requests[f"pad_{k}"] = rows
+            requests[f"pad_{k}"] = [node(*row) for row in _full_width_rows(section, near,
+                                                                            section.node_sets["foot_bottom"])]
+    for name, (x, y) in (contact_points or {}).items():
+        nodes, mirrored, across = ([section.points["railhead"]], 0, [1.0]) if y == 0 else _head_top_weights(section, y)
+        requests[name] = [_point(*_along_x(layer_x_m, x), nodes, mirrored, across)]
     weights = {}
-    for name, (x, half_length, half_width) in patches.items():
+    for name, (x, half_length, half_width, y_centre) in patches.items():
+        if consistent_patches:
+            rows, weights[name] = _consistent_strip(section, layer_x_m, x, half_length, y_centre, half_width)
+            requests[name] = [node(*row) for row in rows]
+            continue
         near = np.flatnonzero(np.abs(layer_x_m - x) <= half_length + 1e-9)
         top = section.node_sets["head_top"]
-        rows = _full_width_rows(section, near, top[section.nodes[top, 0] <= half_width + 1e-9])
+        rows = _full_width_rows(section, near, top)
+        y = section.nodes[rows[:, 1], 0] * np.where(rows[:, 2] == 1, -1.0, 1.0)
+        inside = np.abs(y - y_centre) <= half_width + 1e-9
+        rows, y = rows[inside], y[inside]
         if rows.shape[0] == 0:
             raise InputError(f"load_patches[{name!r}]: covers no node (node layers {layer_x_m[1]:g} m apart)")
         along = _trapezoid_shares(layer_x_m[rows[:, 0]])
-        y = section.nodes[rows[:, 1], 0] * np.where(rows[:, 2] == 1, -1.0, 1.0)
         weights[name] = np.zeros(rows.shape[0])
         for x_layer, share in along.items():
             on_layer = np.flatnonzero(np.round(layer_x_m[rows[:, 0]], 9) == x_layer)
             across = _trapezoid_shares(y[on_layer])
             weights[name][on_layer] = share * np.array([across[v] for v in np.round(y[on_layer], 9)])
-        requests[name] = rows
-    stored, inverse = np.unique(np.vstack(list(requests.values())), axis=0, return_inverse=True)
-    inverse = inverse.ravel()
+        requests[name] = [node(*row) for row in rows]
+    all_rows = np.vstack([rows for points in requests.values() for rows, _ in points])
+    stored, inverse = np.unique(all_rows, axis=0, return_inverse=True)
+    point_of_row = np.concatenate([np.full(rows.shape[0], k) for k, (rows, _) in
+                                   enumerate(p for points in requests.values() for p in points)])
+    row_weights = np.concatenate([w for points in requests.values() for _, w in points])
+    n_points = int(point_of_row[-1]) + 1
+    interpolation = sp.csr_matrix((row_weights, (point_of_row, inverse.ravel())), shape=(n_points, stored.shape[0]))
     node_sets, start = {}, 0
-    for name, rows in requests.items():
-        node_sets[name] = inverse[start:start + len(rows)]
-        start += len(rows)
+    for name, points in requests.items():
+        node_sets[name] = np.arange(start, start + len(points))
+        start += len(points)
     node_sets["running_surface"] = node_sets["railhead"]
-    return stored, node_sets, weights
+    return stored, interpolation, node_sets, weights, pad_layout
+
+
+#: Half-width (m) of the running-surface strip whose static correction is the contact's residual
+#: flexibility in `track_rail_basis` (its length is half the rail height; notes there). CHN60, 5.04 m,
+#: 16 mm section: the strip's residual is 0.96 and 0.99 of the waveguide rail's at f_max 3 and 5 kHz
+#: (half-widths 15 and 25 mm: 1.01 / 1.05 and 0.96 / 0.99; validation/rail_models.py).
+RESIDUAL_STRIP_HALF_WIDTH_M = 0.02
+
+
+def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, section_size_m=0.008, f_max_hz=7500.0,
+                     pad_positions_m=None, pad_length_m=0.15, support="surface", pad_stations=5,
+                     output_positions_m=None, residual_positions_m=None, contact_lateral_offset_m=0.0,
+                     factorisation="auto"):
+    """The solid FE rail as the rail of the coupled model (`cvts_mbs.model`, rail model ``fe3d``).
+
+    `solid_rail_basis` of the full section (both symmetry families about y = 0, so that an off-centre
+    contact excites lateral bending and torsion) with pinned ends (u_y, u_z held on the end faces: the
+    ends of the waveguide rail, `cvts_mbs.modal.waveguide`), the pads at the waveguide's stations
+    (``pad_stations``), the five section points at ``output_positions_m`` and, per contact at
+    ``residual_positions_m``, the running-surface point at lateral position +offset (``contacts_0``,
+    rail 0) and -offset (``contacts_1``, rail 1: the mirror image; ``contact_lateral_offset_m`` is
+    positive towards the track centre on both rails). The axial rigid translation of the pinned rail
+    (0 Hz, no vertical motion) is left out.
+
+    Residual flexibility at the contacts (``metadata["residual_flexibility"]``, the diagonal): the
+    static correction of a uniform pressure on a running-surface strip H / 2 long (H the rail height)
+    and 2 `RESIDUAL_STRIP_HALF_WIDTH_M` wide centred on the contact, as its consistent nodal load
+    (`solid_rail_basis` ``load_patches``, ``consistent_patches``). A point load on a solid has no
+    finite residual (it grows as the mesh is refined); the Hertz spring carries the contact zone's own
+    deformation. The waveguide rail leaves it out by its shortest wavelength H (axial orders up to
+    2 pi / H, `cvts_mbs.modal.waveguide`); the strip's length H / 2 passes the same band of axial
+    wavenumbers in the mean (int sinc^2(k a / 2) dk = pi / a = 2 pi / H), its width is chosen so that
+    the residual matches the waveguide rail's (`RESIDUAL_STRIP_HALF_WIDTH_M`).
+
+    Parameters
+    ----------
+    profile : str, rail name (outline and rail file)
+    length_m, element_size_m, section_size_m : rail length, element size along the rail and section
+        element size, m
+    f_max_hz : modes up to this frequency, Hz
+    pad_positions_m, pad_length_m, support, pad_stations : the pads (`solid_rail_basis`)
+    output_positions_m : (n_out,) positions of the section points' extra nodes, m
+    residual_positions_m : (n_c,) contact positions, m, or None (no contact points, no residual)
+    contact_lateral_offset_m : lateral offset of the contacts from the centre line, m
+    factorisation : {"auto", "pardiso", "superlu"}
+
+    Returns
+    -------
+    ModalBasis
+        As `solid_rail_basis`, with node sets ``contacts_0``, ``contacts_1`` (one point per contact)
+        and metadata ``residual_flexibility`` = {``node_set``, ``positions_m``, ``matrix_m_N``
+        (n_c x n_c, diagonal), ``strip_half_length_m``, ``strip_half_width_m``}.
+    """
+    offset = float(checks.as_finite_array("contact_lateral_offset_m", contact_lateral_offset_m))
+    contacts = [] if residual_positions_m is None else [float(x) for x in np.atleast_1d(residual_positions_m)]
+    height = float(np.ptp(profiles.rail_outline(profile)[:, 1]))
+    points = {f"contact_{j}_{side}": (x, offset if side == 0 else -offset) for side in (0, 1)
+              for j, x in enumerate(contacts)}
+    strips = {f"residual_{j}": (x, height / 4, RESIDUAL_STRIP_HALF_WIDTH_M, offset) for j, x in enumerate(contacts)}
+    solid = solid_rail_basis(profile, length_m, "pinned", element_size_m, section_size_m, f_max_hz=f_max_hz, half=False,
+                             pad_positions_m=pad_positions_m, pad_length_m=pad_length_m, support=support,
+                             factorisation=factorisation, load_patches=strips, output_positions_m=output_positions_m,
+                             pad_stations=pad_stations, contact_points=points, consistent_patches=True)
+    elastic = solid.frequencies_hz >= RIGID_BODY_HZ
+    node_sets = {name: nodes for name, nodes in solid.node_sets.items() if name not in points}
+    metadata = dict(solid.metadata, model="fe3d", contact_lateral_offset_m=offset,
+                    n_rigid_body_modes_left_out=int(np.count_nonzero(~elastic)))
+    if contacts:
+        for side in (0, 1):
+            node_sets[f"contacts_{side}"] = np.concatenate([solid.node_sets[f"contact_{j}_{side}"]
+                                                            for j in range(len(contacts))])
+        residual = [solid.metadata["load_patches"][name]["residual_flexibility_m_per_N"] for name in strips]
+        metadata["residual_flexibility"] = dict(node_set="contacts_0", positions_m=contacts,
+                                                matrix_m_N=np.diag(residual).tolist(), strip_half_length_m=height / 4,
+                                                strip_half_width_m=RESIDUAL_STRIP_HALF_WIDTH_M)
+    return basis_module.ModalBasis(frequencies_hz=solid.frequencies_hz[elastic], shapes=solid.shapes[:, :, elastic],
+                                   coordinates=solid.coordinates, node_sets=node_sets,
+                                   mode_classes=[c for c, keep in zip(solid.mode_classes, elastic) if keep],
+                                   metadata=metadata)
