@@ -43,12 +43,11 @@ def ring_receptance(basis, force_m, response_m):
     return result
 
 
-def exact_ring_receptance(force_m, response_m, images=60):
-    """The ring is the infinite periodic track loaded at x0 + m L for all m (L = N d keeps the support grid):
-    the sum of its Floquet receptances over the images (the 60th is ~1e-6 of the total at 100 Hz)."""
+def exact_ring_receptance(force_m, response_m):
+    """The ring on its pads, exact: the infinite periodic track's Floquet receptance summed over the ring's
+    images (`PeriodicRail.ring_receptance`, to 1e-10 of the least-decaying wave)."""
     periodic = PeriodicRail(TimoshenkoBeam.from_rail("chn60", loss_factor=RAIL_LOSS), FREQ, SPACING, PAD_STIFFNESS)
-    x = np.atleast_1d(response_m)
-    return sum(periodic.receptance(force_m, x - m * LENGTH) for m in range(-images, images + 1))
+    return periodic.ring_receptance(N_PADS, force_m, response_m)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -136,6 +135,15 @@ def test_truncated_beam_ring_with_residuals_matches_all_modes():
     for x in POINTS:
         ratio = ring_receptance(truncated, x, [x]) / ring_receptance(full, x, [x])
         assert np.abs(ratio - 1).max() < 6e-3
+
+
+def test_ring_receptance_is_the_image_sum_and_needs_loss():
+    periodic = PeriodicRail(TimoshenkoBeam.from_rail("chn60", loss_factor=RAIL_LOSS), FREQ, SPACING, PAD_STIFFNESS)
+    by_hand = sum(periodic.receptance(0.315, [1.0 - m * LENGTH]) for m in range(-200, 201))
+    assert np.allclose(periodic.ring_receptance(N_PADS, 0.315, [1.0]), by_hand, rtol=1e-9, atol=0)
+    lossless = PeriodicRail(TimoshenkoBeam.from_rail("chn60"), [500.0], SPACING, 1e8)
+    with pytest.raises(InputError, match="a ring needs loss"):
+        lossless.ring_receptance(N_PADS, 0.0, [0.0])
 
 
 def test_ring_input_errors():

@@ -38,7 +38,8 @@ import cvts_mbs  # noqa: E402
 from cvts_mbs.io import write_report_sections  # noqa: E402
 from cvts_mbs.modal.waveguide import dispersion, waveguide_section_matrices  # noqa: E402
 from cvts_mbs.spec import load_spec  # noqa: E402
-from cvts_mbs.track.dynamic_stiffness import TimoshenkoBeam  # noqa: E402
+from cvts_mbs.track.dynamic_stiffness import PeriodicRail, TimoshenkoBeam  # noqa: E402
+from cvts_mbs.track.influence import static_influence_line  # noqa: E402
 from cvts_mbs.track.wave_speed import free_rail_group_velocity, periodic_rail_group_velocity  # noqa: E402
 
 REPORT = Path(__file__).resolve().parent / "REPORT.md"
@@ -52,6 +53,9 @@ FREQ_HZ = np.arange(20.0, 5000.0, 10.0)
 #: Below this frequency the lowest symmetric free-wave branch of the CHN60 half section is vertical bending.
 SOLID_BENDING_MAX_HZ = 5000.0
 DEPARTURES = (0.001, 0.01, 0.1)
+#: Ring rails (bays) compared with the infinite track, and the bands of the comparison, Hz.
+RING_BAYS = (48, 96, 192)
+RING_BANDS_HZ = ((10.0, 100.0), (100.0, 500.0), (500.0, 1500.0), (1500.0, 5000.0))
 
 
 def run(overrides, cache_dir):
@@ -122,6 +126,28 @@ def group_velocities(scenario):
     }
 
 
+def track_checks(scenario):
+    """The static influence line over a bay (pad, quarter, mid-span; the pads' static stiffness b) and the
+    end effect of ring rails: max |ring / infinite - 1| of the mid-span driving-point receptance per band
+    (Timoshenko rail, loss factor 2 x the rail damping ratio; pads: their FD Zener law K*(f))."""
+    beam = TimoshenkoBeam.from_rail(scenario.rail, loss_factor=2 * scenario.track.rail_damping_ratio)
+    zener, spacing = scenario.track.pad.zener, scenario.track.pad_spacing_m
+    line = static_influence_line(beam, spacing, float(np.ravel(zener.b)[0]), [0.0, spacing / 4, spacing / 2])
+    freq = np.arange(10.0, 5000.0, 10.0)
+    periodic = PeriodicRail(beam, freq, spacing, zener.complex_stiffness)
+    infinite = periodic.receptance(spacing / 2, [spacing / 2])[:, 0]
+    ring = {}
+    for n in RING_BAYS:
+        error = np.abs(periodic.ring_receptance(n, spacing / 2, [spacing / 2])[:, 0] / infinite - 1)
+        ring[str(n)] = [float(error[(freq >= low) & (freq < high)].max()) for low, high in RING_BANDS_HZ]
+    return {"influence_line_m_N": dict(zip(("pad", "quarter", "mid_span"), map(float, line))),
+            "pad_static_stiffness_N_m": float(np.ravel(zener.b)[0]), "ring_end_effect": ring}
+
+
+def track_ring(bays, summary):
+    return summary["track"]["ring_end_effect"][bays]
+
+
 def fastest_in(freq, speed, band):
     inside = (freq >= band[0]) & (freq <= band[1]) & np.isfinite(speed)
     j = np.flatnonzero(inside)[np.argmax(speed[inside])]
@@ -151,6 +177,17 @@ def table(summary):
         lines.append(f"| {label} | {ms('lead_off_s')} | {ms('lead_impact_s')} | {e['lead_peak_N'] / 1e3:.1f} at "
                      f"{ms('lead_peak_s')} | {departs} | {e['behind_peak_N'] / 1e3:.1f} at {ms('behind_peak_s')} | "
                      f"{ms('behind_loses_contact_s')} | {after} |")
+    track = summary["track"]
+    line = track["influence_line_m_N"]
+    lines += ["", f"Static influence line (pads' static stiffness {track['pad_static_stiffness_N_m'] / 1e6:.1f} MN/m): "
+              "deflection at the load, 1e-8 m/N: " + ", ".join(f"{k.replace('_', '-')} {1e8 * v:.4f}"
+                                                               for k, v in line.items())
+              + f" (mid-span +{100 * (line['mid_span'] / line['pad'] - 1):.2f} % over the pad).", "",
+              "Ring rail against the infinite track, mid-span driving-point receptance, max |ring / infinite - 1|:", "",
+              "| bays (length) | " + " | ".join(f"{a:g}-{b:g} Hz" for a, b in RING_BANDS_HZ) + " |",
+              "|---|" + "---|" * len(RING_BANDS_HZ)]
+    for n, errors in track["ring_end_effect"].items():
+        lines.append(f"| {n} ({int(n) * summary['pad_spacing_m']:.1f} m) | " + " | ".join(f"{100 * e:.2f} %" for e in errors) + " |")
     return "\n".join(lines)
 
 
@@ -169,6 +206,7 @@ def main():
     speeds = group_velocities(scenario)
     start_s = dict(load_spec(SCENARIO).defects[0])["start_m"] / scenario.speed_m_s - 1e-3
     summary = {"scenario": SCENARIO, "distance_m": distance, "end_distance_m": end_distance,
+               "pad_spacing_m": scenario.track.pad_spacing_m,
                "reflection_path_m": 2 * end_distance + distance, "significant_db": SIGNIFICANT_DB, "runs": {},
                "group_velocity": {"freq_hz": FREQ_HZ.tolist(), **{k: v.tolist() for k, v in speeds.items()}}}
     for label, overrides in RUNS.items():
@@ -180,6 +218,7 @@ def main():
             arrival[model] = {"max_group_velocity_m_s": fastest, "at_hz": at, "earliest_arrival_s": distance / fastest}
         summary["runs"][label] = {"overrides": overrides, "impact_band_hz": band, "arrival": arrival,
                                   "events": events(time_s, force, static, flat, behind)}
+    summary["track"] = track_checks(scenario)
     summary["run_time_s"] = time.perf_counter() - started
     text = table(summary)
     (folder / "table.md").write_text(text + "\n")
@@ -238,6 +277,12 @@ def report_section(text, summary, folder):
         f"here. The rail's nearer end (pinned, graded dampers over its last 3.15 m) is {summary['end_distance_m']:.2f} m "
         f"beyond wheelset 1: a reflection reaches wheelset 2 after {reflection_m:.1f} m of travel, "
         f"{1e3 * reflection_m / np.nanmax(pads_speed):.1f} ms at the earliest, after the loss of contact.", "",
+        "The static influence line is the stiffness variation a wheel sees rolling over the pads (parametric "
+        "excitation at V / d and its harmonics once the contacts move). A ring rail (a vehicle circling it, "
+        "`ends=\"periodic\"`) has no ends but its waves come round: at the scenario's 48 bays the mid-span "
+        f"receptance is off the infinite track's by up to {100 * max(track_ring('48', summary)):.0f} %, "
+        f"largest at 500-1500 Hz where the rail on these pads decays least; "
+        f"{RING_BAYS[-1]} bays bring it to {100 * max(track_ring(str(RING_BAYS[-1]), summary)):.1f} %.", "",
         f"Run time {summary['run_time_s'] / 60:.1f} min on this machine.",
     ])
 

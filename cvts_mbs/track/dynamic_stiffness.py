@@ -425,6 +425,27 @@ class PeriodicRail:
             result[:, mask] = np.sum(projected * decayed, axis=2)
         return result
 
+    def ring_receptance(self, n_bays, force_position_m, response_positions_m, tolerance=1e-10):
+        """Vertical receptance of a ring rail of ``n_bays`` bays (circumference L = n d) on these supports,
+        m/N, shape (n_f, n_x): exact.
+
+        The support grid is invariant under a shift by L, so the ring is the infinite rail loaded at
+        x_F + m L for every integer m: w(x) = sum_m receptance(x_F, x - m L). The images are summed while
+        the least-decaying Floquet wave, |rho|^(n |m|), exceeds ``tolerance`` (the sum converges only with
+        loss: a lossless pass band makes the ring resonate, and gives `InputError`). The difference from
+        `receptance` is the ring's end effect: the waves that come round it.
+        """
+        n = int(checks.positive("n_bays", n_bays))
+        decay = np.abs(np.exp(self.bloch_exponents())).max()
+        if decay >= 1.0 - 1e-12:
+            raise InputError("support_stiffness: a ring needs loss (rail loss factor or complex support "
+                             "stiffness): a propagating wave without decay makes its image sum diverge")
+        images = int(np.ceil(np.log(float(checks.positive("tolerance", tolerance))) / (n * np.log(decay)))) + 1
+        x = np.atleast_1d(checks.as_finite_array("response_positions_m", response_positions_m))
+        shifts = n * self.spacing_m * np.arange(-images, images + 1)
+        every = self.receptance(force_position_m, (x[None, :] - shifts[:, None]).ravel())
+        return every.reshape(len(self.freq_hz), shifts.size, x.size).sum(axis=1)
+
     def _waves(self, start):
         """Waves at the section ξ_F = ``start`` (just past a support if 0): (right (n_f, 4, 2),
         ρ_right (n_f, 2), left, ρ_left) from the bay transfer T(ξ_F) J T(1 − ξ_F)."""
