@@ -6,6 +6,7 @@ from scipy.integrate import quad
 from scipy.special import binom, gamma, poch
 
 from cvts_mbs.elements import grunwald
+from cvts_mbs.elements._history import drive
 from cvts_mbs.elements.fractional import FractionalZener
 from cvts_mbs.elements.grunwald import (
     FAST_EXACT_STEPS,
@@ -62,6 +63,13 @@ def test_fast_memory_exponentials_reproduce_the_weights(alpha):
     assert len(rates) == grunwald.FAST_NODES
     exact = poch(j + 1, -1 - alpha) / gamma(-alpha)
     assert np.max(np.abs(np.exp(-np.outer(j, rates)) @ coefficients / exact - 1)) < 1e-6
+    # a shorter horizon drops the slowest exponentials (4.6 per decade) and keeps the accuracy up to it
+    for horizon in (300, 300_000):
+        short_rates, short_coefficients = gl_tail_exponentials(alpha, horizon)
+        assert len(rates) - len(short_rates) == pytest.approx(np.log(1e9 / horizon) / grunwald.FAST_NODE_STEP, abs=1)
+        np.testing.assert_array_equal(short_rates, rates[len(rates) - len(short_rates):])
+        kept = j <= horizon
+        assert np.max(np.abs(np.exp(-np.outer(j[kept], short_rates)) @ short_coefficients / exact[kept] - 1)) < 1e-6
 
 
 def test_complex_stiffness_limits_and_shape():
@@ -205,6 +213,10 @@ def test_fast_memory_matches_full_memory_over_1e5_steps(scheme):
     x = mixed_inputs(100_000)
     reference = zener.exact_force_history(x, DT, scheme)
     error = relative_error(zener.force_history(x, DT, "fast", scheme), reference)
+    # the run's own horizon (fewer exponentials) keeps the bound
+    horizon = relative_error(drive(zener.stepper(DT, "fast", scheme, n_elements=x.shape[1],
+                                                 horizon_steps=len(x)), x), reference)
+    error = np.maximum(error, horizon)
     taps = SCHEMES[scheme].taps(np.array([alpha]))
     sigma, prefilter = SCHEMES[scheme].scale(alpha), 1.0 if taps is None else np.sum(np.abs(taps))
     tail = 1 - np.sum(np.abs(gl_weights(alpha, FAST_EXACT_STEPS))[1:])

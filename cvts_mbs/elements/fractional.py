@@ -25,7 +25,7 @@ import numpy as np
 from ..checks import as_finite_array, broadcast, choice, non_negative, open_interval, positive
 from ..errors import InputError
 from ._history import drive
-from .grunwald import (MEMORY_MODES, SCHEMES, SHORT_WINDOW, _ExactSum, _FastSum, _time_step,
+from .grunwald import (FAST_MAX_STEPS, MEMORY_MODES, SCHEMES, SHORT_WINDOW, _ExactSum, _FastSum, _time_step,
                        discrete_symbol, gl_weights)
 from .mittag_leffler import mittag_leffler_neg
 
@@ -38,7 +38,7 @@ class ZenerStepper:
     F in N. The start state (before the first commit) is the static state (x0, b x0).
     """
 
-    def __init__(self, law, dt, memory, scheme, x0, window, n_elements):
+    def __init__(self, law, dt, memory, scheme, x0, window, n_elements, horizon_steps=None):
         dt = _time_step(dt)
         memory = choice("memory", memory, MEMORY_MODES)
         scheme = SCHEMES[choice("scheme", scheme, SCHEMES)]
@@ -60,7 +60,7 @@ class ZenerStepper:
         self._static_base = self._f0 - self._gain * x0     # F at x = 0 without the history (`affine`)
         self._a, self._c = a, c
         if memory == "fast":
-            self._memory = _FastSum(columns, n)
+            self._memory = _FastSum(columns, n, FAST_MAX_STEPS if horizon_steps is None else horizon_steps)
         else:
             self._memory = _ExactSum(
                 lambda count: gl_weights(columns, count), n, int(window) if memory == "short" else None
@@ -233,7 +233,7 @@ class FractionalZener:
         t = non_negative("t", t)[..., None]
         return self.b + (self.c / self.a - self.b) * mittag_leffler_neg(t**self.alpha / self.a, self.alpha)
 
-    def stepper(self, dt, memory="fast", scheme="gl", x0=None, window=None, n_elements=None):
+    def stepper(self, dt, memory="fast", scheme="gl", x0=None, window=None, n_elements=None, horizon_steps=None):
         """A `ZenerStepper` with time step ``dt`` (s).
 
         Parameters
@@ -245,8 +245,11 @@ class FractionalZener:
         x0 : static displacement per element, m (default 0); the start state is (x0, b x0)
         window : steps kept by ``memory="short"`` (default `SHORT_WINDOW`)
         n_elements : drive this many elements with a one-element law (parameters broadcast)
+        horizon_steps : ``memory="fast"``: the steps its exponential sum must cover (default `FAST_MAX_STEPS`; a
+            run of N steps needs N, and each decade less saves 4.6 of its 84 exponentials,
+            `gl_tail_exponentials`); beyond it the oldest history is under-weighted
         """
-        return ZenerStepper(self, dt, memory, scheme, x0, window, n_elements)
+        return ZenerStepper(self, dt, memory, scheme, x0, window, n_elements, horizon_steps)
 
     def force_history(self, x, dt, memory="fast", scheme="gl", x0=None, window=None):
         """Force response to a prescribed displacement history, step by step (see `stepper`).

@@ -209,10 +209,11 @@ def discrete_symbol(freq_hz, dt, alpha, scheme="gl"):
     return SCHEMES[choice("scheme", scheme, SCHEMES)].symbol(zeta, alpha) / dt**alpha
 
 
-def _tail_rates():
-    """The nodes s_k of the exponential sum (see `gl_tail_exponentials`), shared by every α."""
+def _tail_rates(max_steps=FAST_MAX_STEPS):
+    """The nodes s_k of the exponential sum (see `gl_tail_exponentials`), shared by every α: a fixed grid in
+    u = ln s, from where weights up to ``max_steps`` need it."""
     log_tol = np.log(FAST_TOLERANCE)
-    u_low = -np.log(FAST_MAX_STEPS) + log_tol  # worst case α → 0
+    u_low = -np.log(max_steps) + log_tol  # worst case α → 0
     u_high = np.log((2.0 - log_tol) / (FAST_EXACT_STEPS - 1.0))  # worst case α → 1
     k = np.arange(np.floor(u_low / FAST_NODE_STEP), np.ceil(u_high / FAST_NODE_STEP) + 1)
     return np.exp(FAST_NODE_STEP * k)
@@ -223,12 +224,14 @@ FAST_RATES = _tail_rates()
 FAST_NODES = len(FAST_RATES)
 
 
-def gl_tail_exponentials(alpha):
-    """Sum of exponentials w_j ≈ Σ_k c_k exp(−j s_k), for FAST_EXACT_STEPS <= j <= FAST_MAX_STEPS.
+def gl_tail_exponentials(alpha, max_steps=FAST_MAX_STEPS):
+    """Sum of exponentials w_j ≈ Σ_k c_k exp(−j s_k), for FAST_EXACT_STEPS <= j <= ``max_steps``
+    (default `FAST_MAX_STEPS`; a run of N steps needs N: each decade less drops ln 10 / `FAST_NODE_STEP`
+    ≈ 4.6 of the slowest nodes).
 
     Trapezoidal rule (step `FAST_NODE_STEP`) in u = ln s on the Beta-function integral of the weights
     (module notes). The u range ends where the integrand falls below `FAST_TOLERANCE` relative to the
-    weight: at small s for j = FAST_MAX_STEPS (integrand ~ e^{(1+α)u}), at large s for
+    weight: at small s for j = ``max_steps`` (integrand ~ e^{(1+α)u}), at large s for
     j = FAST_EXACT_STEPS (integrand ~ exp(−(j − α) e^u)), each taken for the worst α, so that the
     nodes `FAST_RATES` are the same for every α (elements with different α share them, and a
     vectorised run equals element-by-element runs). Relative weight error: see the module notes.
@@ -236,16 +239,20 @@ def gl_tail_exponentials(alpha):
     Parameters
     ----------
     alpha : float or array_like (m,), in (0, 1)
+    max_steps : int >= 1, the largest j the sum must represent
 
     Returns
     -------
-    rates : (FAST_NODES,) s_k, per step (`FAST_RATES`)
-    coefficients : (FAST_NODES,) + alpha.shape, c_k (all negative, like the weights)
+    rates : (K,) s_k, per step (`FAST_RATES`, K = `FAST_NODES`, for the default ``max_steps``)
+    coefficients : (K,) + alpha.shape, c_k (all negative, like the weights)
     """
     alpha = open_interval("alpha", alpha, 0.0, 1.0)
-    s = FAST_RATES.reshape((-1,) + (1,) * alpha.ndim)
+    if isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1:
+        raise InputError(f"max_steps: must be a whole number >= 1, got {max_steps!r}")
+    rates = FAST_RATES if max_steps == FAST_MAX_STEPS else _tail_rates(max(max_steps, FAST_EXACT_STEPS))
+    s = rates.reshape((-1,) + (1,) * alpha.ndim)
     integrand = s * np.exp(alpha * s) * (-np.expm1(-s)) ** alpha  # ds = s du; e^{αs}: the e^{−js} is apart
-    return FAST_RATES, -(np.sin(np.pi * alpha) / np.pi) * FAST_NODE_STEP * integrand
+    return rates, -(np.sin(np.pi * alpha) / np.pi) * FAST_NODE_STEP * integrand
 
 
 def _time_step(dt):
@@ -351,9 +358,9 @@ class _FastSum:
     Per step there remains one short exact sum over the recent values.
     """
 
-    def __init__(self, alpha, n_columns):
+    def __init__(self, alpha, n_columns, max_steps=FAST_MAX_STEPS):
         j0, block = FAST_EXACT_STEPS, FAST_BLOCK
-        self._rates, coefficients = gl_tail_exponentials(alpha)
+        self._rates, coefficients = gl_tail_exponentials(alpha, max_steps)
         self._recent = _Buffer(n_columns)
         self._reversed = np.ascontiguousarray(gl_weights(alpha, j0 + block - 1)[:0:-1])  # w_{J0+M-2} .. w_1
         self._fold_powers = self._powers(block)

@@ -58,18 +58,19 @@ class CosimForces:
 
     Parameters as `CoupledForces` (``input_step_s`` follows from the integrator), plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
     vehicle's integrator), ``integrator`` ("rk4", "generalized-alpha" or "newmark", the vehicle's; the
-    implicit ones take the one-step path) and ``damping_velocity`` (`TrackSubstructure`). Call with the
+    implicit ones take the one-step path), ``damping_velocity`` and ``horizon_steps`` (`TrackSubstructure`). Call with the
     vehicle-side state (q, v, t) for the generalized forces on the vehicle's coordinates; `accept` once per
     accepted step.
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
-                 scheme="gl", spectral_radius=0.9, integrator="generalized-alpha", input_lead=0, damping_velocity="corrected"):
+                 scheme="gl", spectral_radius=0.9, integrator="generalized-alpha", input_lead=0, damping_velocity="corrected",
+                 horizon_steps=None):
         q0 = np.asarray(static_q, dtype=float)
         self.model = model
         self.explicit = checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP) == "rk4"
         self.vehicle_side = side = VehicleSide(model, q0, step_s, contact_input, friction, memory, scheme,
-                                               step_s / INPUT_SAMPLES_PER_STEP[integrator], input_lead)
+                                               step_s / INPUT_SAMPLES_PER_STEP[integrator], input_lead, horizon_steps)
         self.step_s = side.step_s
         self.committed_steps = 0
         law = contact_law(model, q0, contact)
@@ -86,11 +87,12 @@ class CosimForces:
         rails = [model.blocks["rail_0"], model.blocks["rail_1"]]
         q_rails = np.vstack([q0[rails[0]], q0[rails[1]]])
         self.track = track = TrackSubstructure(model, q0, step_s, spectral_radius, memory, scheme,
-                                               "generalized-alpha" if self.explicit else integrator, damping_velocity)
+                                               "generalized-alpha" if self.explicit else integrator, damping_velocity,
+                                               horizon_steps)
         self.n_pads = track.n_pads
         y0 = q_rails @ track.rows.T                                          # (2, n_R)
         pad_mean = -y0[:, 4:].ravel()
-        self.pad_output = pad_zener_stepper(model, self.step_s, memory, scheme, pad_mean)   # whole pads, recorded
+        self.pad_output = pad_zener_stepper(model, self.step_s, memory, scheme, pad_mean, horizon_steps)   # recorded
         self.pad_friction = CompiledBerg(pad_friction_stepper(model, friction, pad_mean), pad_mean.size)
         self.side = side.side
         primary = side.primary

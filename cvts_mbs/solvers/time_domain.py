@@ -102,11 +102,11 @@ class VehicleSide:
     vehicle's longitudinal coupling stiffness, and the irregularity at the contacts.
 
     Parameters as `CoupledForces` (``model``, ``static_q``, ``step_s``, ``contact_input``, ``friction``,
-    ``memory``, ``scheme``, ``input_step_s``, ``input_lead``).
+    ``memory``, ``scheme``, ``input_step_s``, ``input_lead``, ``horizon_steps``).
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction, memory, scheme, input_step_s=None,
-                 input_lead=0):
+                 input_lead=0, horizon_steps=None):
         groups = model.groups
         blocks = model.blocks
         self.step_s = float(checks.positive("step_s", step_s))
@@ -131,7 +131,8 @@ class VehicleSide:
         self.secondary = groups["secondary"]
         primary = groups["primary"]
         primary_law = primary.element if friction else dataclasses.replace(primary.element, friction=None)
-        self.primary = primary_law.stepper(self.step_s, memory=memory, x0=primary.rows @ q0, scheme=scheme)
+        self.primary = primary_law.stepper(self.step_s, memory=memory, x0=primary.rows @ q0, scheme=scheme,
+                                           horizon_steps=horizon_steps)
         side_rows = [self.secondary.rows, primary.rows, groups["contacts"].rows]
         # dense: these are small, and numpy's product is ~10 us faster per call than scipy's sparse one
         self.rows = sp.vstack(side_rows, format="csr")[:, self.side].toarray()
@@ -217,6 +218,7 @@ class CoupledForces:
         order; `cvts_mbs.elements.grunwald`)
     input_step_s : spacing of ``contact_input``, s (default h; h / 2 for the half-step stages of RK4)
     input_lead : rows of ``contact_input`` before t = 0 (`contact_input_table`)
+    horizon_steps : the run's steps, for the FD laws' fast memory (`FractionalZener.stepper`; default unbounded)
     integrator, damping_velocity : under "newmark" with "corrected" the rails' modal damping acts on the corrected
         velocity v - kappa h (3 a_{n+1} - 4 a_n + a_{n-1}) as in the co-simulation's track
         (`cvts_mbs.solvers.track.damping_correction`): the bodies keep 2 zeta omega v and this adds
@@ -236,11 +238,11 @@ class CoupledForces:
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
                  scheme="gl", input_step_s=None, input_lead=0, integrator="generalized-alpha",
-                 damping_velocity="corrected"):
+                 damping_velocity="corrected", horizon_steps=None):
         groups = model.groups
         blocks = model.blocks
         self.vehicle_side = VehicleSide(model, static_q, step_s, contact_input, friction, memory, scheme,
-                                        input_step_s, input_lead)
+                                        input_step_s, input_lead, horizon_steps)
         self.step_s = self.vehicle_side.step_s
         self.committed_steps = 0
         q0 = np.asarray(static_q, dtype=float)
@@ -265,8 +267,9 @@ class CoupledForces:
         self.damper_shapes = damper_shapes
 
         d0 = self._rail_products(q0)
-        self.pad_zener = pad_zener_stepper(model, step_s, memory, scheme, d0["pad_modal"])
-        self.pad_output = pad_zener_stepper(model, self.step_s, memory, scheme, d0["pad_mean"])   # whole pads, recorded
+        self.pad_zener = pad_zener_stepper(model, step_s, memory, scheme, d0["pad_modal"], horizon_steps)
+        self.pad_output = pad_zener_stepper(model, self.step_s, memory, scheme, d0["pad_mean"],   # whole pads, recorded
+                                            horizon_steps)
         self.pad_friction = pad_friction_stepper(model, friction, d0["pad_mean"])
         self._last = None
         self._kappa = damping_correction(integrator, damping_velocity)
@@ -762,7 +765,7 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
         from .cosim import CosimForces
 
         forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius,
-                             integrator, input_lead=lead, damping_velocity=damping_velocity)
+                             integrator, input_lead=lead, damping_velocity=damping_velocity, horizon_steps=n_steps + 1)
         recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks())
         recorder.initial(state.q, forces.initial_forces())
 
@@ -773,7 +776,7 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
     else:
         forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
                                input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator], input_lead=lead,
-                               integrator=integrator, damping_velocity=damping_velocity)
+                               integrator=integrator, damping_velocity=damping_velocity, horizon_steps=n_steps + 1)
         recorder = _Recorder(model, forces, n_steps, every, progress)
         recorder.initial(state.q)
         post_step, bodies, jacobian = recorder, flexible, {"jacobian_diagonal": forces.jacobian_diagonal(model)}

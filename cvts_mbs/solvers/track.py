@@ -96,12 +96,13 @@ def pad_coupling(model):
     return cached
 
 
-def pad_zener_stepper(model, step_s, memory, scheme, x0):
+def pad_zener_stepper(model, step_s, memory, scheme, x0, horizon_steps=None):
     """The pads' FD Zener law (one whole pad's) on ``len(x0)`` elements with static deflections ``x0``: one
     per coordinate of the pad coupling (rail modes, or the significant directions of G; the law is linear
     and every pad node carries it with its share, so its generalized force is Z(-G q)), or one per pad on
-    the pad mean deflections (the recorded pad forces)."""
-    return model.groups["pads"].whole.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0))
+    the pad mean deflections (the recorded pad forces); ``horizon_steps`` the run's steps (`FractionalZener.stepper`)."""
+    return model.groups["pads"].whole.zener.stepper(step_s, memory=memory, scheme=scheme, x0=x0, n_elements=len(x0),
+                                                    horizon_steps=horizon_steps)
 
 
 class _Blocks:
@@ -133,13 +134,14 @@ class TrackSubstructure:
     memory, scheme : the pads' FD memory and time discretisation (`FractionalZener.stepper`)
     integrator : the implicit integrator of the one-step solve (`implicit_constants`; the RK4 stages do not use it)
     damping_velocity : what the rails' modal damping acts on under Newmark (`damping_correction`)
+    horizon_steps : the run's steps, for the pads' FD memory (`pad_zener_stepper`)
 
     ``rows`` (n_R, n_r) = [rail top at the 4 contacts; pad means] and ``compliance`` (n_R, n_R) H, in the
     model's mode order; the state ``q``, ``v``, ``a`` (2, n_r) is in the block order ``order``.
     """
 
     def __init__(self, model, static_q, step_s, spectral_radius, memory="fast", scheme="gl", integrator="generalized-alpha",
-                 damping_velocity="corrected"):
+                 damping_velocity="corrected", horizon_steps=None):
         rail0, rail1 = model.blocks["rail_0"], model.blocks["rail_1"]
         self.n_r = rail0.stop - rail0.start
         h = float(checks.positive("step_s", step_s))
@@ -177,7 +179,7 @@ class TrackSubstructure:
         self.n_z = int(self.z_blocks.sizes.sum())
         truncated = [v @ (values[:, None] * v.T) for v, values in kept]     # G without the dropped directions
         q0 = np.ascontiguousarray(np.vstack([static_q[rail0], static_q[rail1]])[:, order])
-        self.pad_zener = pad_zener_stepper(model, h, memory, scheme, self._directions(q0).ravel())
+        self.pad_zener = pad_zener_stepper(model, h, memory, scheme, self._directions(q0).ravel(), horizon_steps)
         gain = float(self.pad_zener.tangent()[0])
         self.stiffness_blocks = blocks.pack([gain * g for g in truncated])
         diagonal = 1 + h * (gamma * r - 3 * kappa) * self.modal_c + h**2 * beta * r * self.omega2
