@@ -731,12 +731,18 @@ def crosscheck_section(path, report_dir):
         "error (omega h)^2 / 12 (0.13 % at 2 kHz, h = 1e-5 s) shifts each resonance; on the flanks of a resonance "
         "with damping ratio zeta a shift d changes |H| by up to d / (2 zeta), 6.6 % for the elastic wheelset modes "
         "(zeta = 1 %, an assumption of the wheelset file), and the rail's worst lines sit at the antiresonances of "
-        "its point receptance. Fox and Goodwin's period error is (omega h)^4 / 480 (1e-5 at 2 kHz, h = 1.25e-5 s); "
-        "what is left of the default's error is its velocity symbol i omega (1 - (omega h)^2 / 12), second order, "
-        "in the damping forces (with an exact velocity symbol the beam's rail error at h = 2e-5 s falls from 3.0 % "
-        "to 0.4 %, frequency domain), so the default step is 1.25e-5 s (the refined model meets the target at "
-        "2e-5 s too). Explicit RK4 (`--integrator rk4`) holds the target with BDF2 at h = 1e-5 s at twice the cost; "
-        "its own error on the stiff rail modes' accelerations caps it at about 1.25e-5 s even with BDF4.",
+        "its point receptance. Fox and Goodwin's period error is (omega h)^4 / 480 (2e-4 at 2 kHz, h = 1/30000 s). "
+        "Newmark's velocity, i omega (1 - (omega h)^2 / 12), is of second order; the rails' modal damping acts on "
+        "the corrected velocity v - (h / 24) (3 a_(n+1) - 4 a_n + a_(n-1)), of fourth order (`damping_correction`; "
+        "the end dampers keep Newmark's velocity: the correction is stable with Fox-Goodwin only for light "
+        "damping). It brings the refined model's rail error at 1/30000 s from 2.7 % / 2.3 deg to 0.85 % / "
+        "0.49 deg and the beam's at 1/64000 s from 1.7 % / 2.6 deg to 0.65 % / 0.25 deg (frequency domain with "
+        "the discrete symbols). The default step is each model's largest of 1/30000, 1/40000, 1/50000, "
+        "1/64000, ... s that is stable at its highest natural frequency and gives Newmark 6 steps per period at "
+        "the top of its band (`default_step_s`): 1/64000 s for the beam rail on point pads (its 19 kHz "
+        "pad-attachment modes), 1/30000 s for the refined model. Explicit RK4 (`--integrator rk4`) holds the "
+        "target with BDF2 at h = 1e-5 s; its own error on the stiff rail modes' accelerations caps it at about "
+        "1.25e-5 s even with BDF4.",
         "",
     ]
     if "fraction_in_band" in x:

@@ -62,14 +62,14 @@ STEP_LADDER_S = tuple(1.0 / rate for rate in (3.0e4, 4.0e4, 5.0e4, 6.4e4, 8.0e4,
 #: beam rail) and generalized-alpha's period error keep theirs at 1.25e-5 s (validation/step_accuracy.py).
 LARGEST_DEFAULT_STEP_S = {"newmark": STEP_LADDER_S[0], "rk4": 1.25e-5, "generalized-alpha": 1.25e-5}
 #: Default integrator and FD scheme: the accurate configuration, at the model's `default_step_s`. Against the
-#: continuous frequency solver to 2 kHz (the linear multisine cross-check, 400 lines; largest magnitude / phase
-#: error, frequency solver with the discrete symbols, validation/step_accuracy.py) Newmark (Fox-Goodwin) with
+#: continuous frequency solver to 2 kHz (the linear multisine cross-check's 400 lines; largest magnitude / phase
+#: error; the frequency solver with the discrete symbols, which the runs reproduce) Newmark (Fox-Goodwin) with
 #: BDF4 and the rails' modal damping on the corrected velocity (`cvts_mbs.solvers.track.damping_correction`)
-#: leaves on the refined model at 1/30000 s 0.12 % / 0.08 deg on the wheel-rail force, 0.05 % bogie, 0.90 % /
-#: 0.53 deg wheelset and 0.58 % / 0.46 deg rail acceleration (on Newmark's own velocity: 2.4 % / 2.0 deg rail); on
-#: the beam rail on point pads at 1/64000 s (its 19 kHz pad-attachment modes cap the stable step) below 0.4 %;
-#: RK4 with BDF2 needs h = 1e-5 s for the same (0.64 % / 0.21 deg); generalized-alpha's period error needs
-#: h < 2.5e-6 s.
+#: leaves on the refined model at 1/30000 s 0.22 % / 0.13 deg on the wheel-rail force, 0.14 % bogie, 1.03 % /
+#: 0.62 deg wheelset and 0.85 % / 0.49 deg rail acceleration (on Newmark's own velocity 2.7 % / 2.3 deg on the
+#: rail); on the beam rail on point pads at 1/64000 s (its 19 kHz pad-attachment modes cap the stable step)
+#: at most 0.65 % / 0.25 deg (rail; 1.7 % / 2.6 deg on Newmark's own). RK4 with BDF2 needs h = 1e-5 s for the
+#: same (0.64 % / 0.21 deg); generalized-alpha's period error needs h < 2.5e-6 s.
 DEFAULT_INTEGRATOR = "newmark"
 DEFAULT_FD_SCHEME = "bdf4"
 #: Time-domain engines of `simulate`, the first the default: the co-simulation of the Exudyn vehicle with
