@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 
 from cvts_mbs.errors import InputError
-from cvts_mbs.model import build_model, contact_element, load_scenario, rail_pad_shapes, static_equilibrium
+from cvts_mbs.model import (analytic_wheel_load_N, build_model, contact_element, load_scenario, rail_pad_shapes,
+                            static_equilibrium)
 from cvts_mbs.modal.solid import solid_rail_basis
 from cvts_mbs.modal.waveguide import waveguide_rail_basis
 from cvts_mbs.solvers.frequency import RailReceptance, solve_frequency
+from cvts_mbs.solvers.time_domain import simulate
 
 #: The short track and car of the module notes (dotted scenario overrides).
 SHORT_TRACK = {"vehicle.geometry.half_bogie_spacing_m": 1.1, "vehicle.geometry.half_wheelbase_m": 0.3,
@@ -84,6 +86,19 @@ def test_coupled_response_matches_the_waveguide_rail(models):
     matched = solve_frequency(fe, FREQ_HZ, spectrum, friction=False).frf
     for name in ("wheel_rail_force", "rail_acc"):
         assert np.max(band_errors(FREQ_HZ, reference[name][:, 0], matched[name][:, 0])) < 5e-3, name
+
+
+@pytest.mark.slow
+def test_time_domain_starts_and_stays_at_rest(models):
+    """The time domain on the FE rail: the static equilibrium at t = 0 (each wheel carries the analytic load
+    share, the track redistributing 1e-4 as in the beam rail's test) and no motion on a smooth track (1e-9 m).
+    Its steady state against the frequency solver: validation/rail_models.py (multisine, 1e-6 - 3e-4)."""
+    model = models["fe3d"]
+    result = simulate(model, 0.01, 2.5e-5, progress=False)
+    assert result.status == "completed"
+    np.testing.assert_allclose(result.force["wheel_rail"][0], analytic_wheel_load_N(model), rtol=1e-3)
+    for name, history in result.displacement.items():
+        assert np.max(np.abs(history - history[0])) < 1e-9, name
 
 
 def test_pads_and_points_at_the_waveguide_layout():

@@ -722,14 +722,16 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
     Returns
     -------
     ModalBasis
-        Shapes at the stored nodes: every node layer's five Fig. 8a section points, the pad nodes
-        and the patch nodes. Node sets ``running_surface`` (= ``railhead``), ``railhead_edge``,
-        ``railhead``, ``web``, ``foot``, ``foot_edge`` (one node per node layer, ascending x),
-        ``pad_<k>``, one per load patch. Solved by symmetry families (module docstring); shapes are
+        Shapes at the stored points: every node layer's five Fig. 8a section points (and those at
+        ``output_positions_m``), the pad points, the contact points and the patch nodes. Node sets
+        ``running_surface`` (= ``railhead``), ``railhead_edge``, ``railhead``, ``web``, ``foot``,
+        ``foot_edge`` (one point per node layer and output position, ascending x), ``pad_<k>``, one per
+        contact point and one per load patch. Solved by symmetry families (module docstring); shapes are
         mirrored onto y < 0 (and x > L/2) and normalised over the full rail. ``half=True`` keeps the
         y-symmetric family only. Metadata: ``mode_symmetry`` (about y = 0), ``families`` (per
-        family: free DOFs, modes, seconds) and ``load_patches`` (per patch: centre, size, weights,
-        ``residual_flexibility_m_per_N``).
+        family: free DOFs, modes, seconds), ``pad_layout`` (with ``pad_stations``: station offsets and
+        the pad points' shares ``node_weights``; else None) and ``load_patches`` (per patch: centre,
+        size, weights, ``residual_flexibility_m_per_N``).
     """
     if n_modes is not None:
         if isinstance(n_modes, bool) or not float(n_modes).is_integer() or n_modes < 1:
@@ -1123,8 +1125,9 @@ def _stored_nodes(section, layer_x_m, pads, pad_length_m, support, patches, outp
 
 #: Half-width (m) of the running-surface strip whose static correction is the contact's residual
 #: flexibility in `track_rail_basis` (its length is half the rail height; notes there). CHN60, 5.04 m,
-#: 16 mm section: the strip's residual is 0.96 and 0.99 of the waveguide rail's at f_max 3 and 5 kHz
-#: (half-widths 15 and 25 mm: 1.01 / 1.05 and 0.96 / 0.99; validation/rail_models.py).
+#: 16 mm section, 63 mm elements: half-widths 15 and 25 mm give 1.01 / 1.06 and 0.96 / 0.99 of the
+#: waveguide rail's residual at f_max 3 / 5 kHz; 20 mm lies between (the ratios of the cases of
+#: validation/rail_models.py are in its table).
 RESIDUAL_STRIP_HALF_WIDTH_M = 0.02
 
 
@@ -1174,10 +1177,10 @@ def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, secti
     """
     offset = float(checks.as_finite_array("contact_lateral_offset_m", contact_lateral_offset_m))
     contacts = [] if residual_positions_m is None else [float(x) for x in np.atleast_1d(residual_positions_m)]
-    height = float(np.ptp(profiles.rail_outline(profile)[:, 1]))
+    strip = (float(np.ptp(profiles.rail_outline(profile)[:, 1])) / 4, RESIDUAL_STRIP_HALF_WIDTH_M)
     points = {f"contact_{j}_{side}": (x, offset if side == 0 else -offset) for side in (0, 1)
               for j, x in enumerate(contacts)}
-    strips = {f"residual_{j}": (x, height / 4, RESIDUAL_STRIP_HALF_WIDTH_M, offset) for j, x in enumerate(contacts)}
+    strips = {f"residual_{j}": (x, *strip, offset) for j, x in enumerate(contacts)}
     solid = solid_rail_basis(profile, length_m, "pinned", element_size_m, section_size_m, f_max_hz=f_max_hz, half=False,
                              pad_positions_m=pad_positions_m, pad_length_m=pad_length_m, support=support,
                              factorisation=factorisation, load_patches=strips, output_positions_m=output_positions_m,
@@ -1192,8 +1195,8 @@ def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, secti
                                                             for j in range(len(contacts))])
         residual = [solid.metadata["load_patches"][name]["residual_flexibility_m_per_N"] for name in strips]
         metadata["residual_flexibility"] = dict(node_set="contacts_0", positions_m=contacts,
-                                                matrix_m_N=np.diag(residual).tolist(), strip_half_length_m=height / 4,
-                                                strip_half_width_m=RESIDUAL_STRIP_HALF_WIDTH_M)
+                                                matrix_m_N=np.diag(residual).tolist(), strip_half_length_m=float(strip[0]),
+                                                strip_half_width_m=float(strip[1]))
     return basis_module.ModalBasis(frequencies_hz=solid.frequencies_hz[elastic], shapes=solid.shapes[:, :, elastic],
                                    coordinates=solid.coordinates, node_sets=node_sets,
                                    mode_classes=[c for c, keep in zip(solid.mode_classes, elastic) if keep],
