@@ -203,9 +203,12 @@ class ModalBasis:
                                           periodic=line["ends"] == "periodic")
 
     def _rail_line(self):
+        from .rail_line import RAIL_LINE_KINDS
+
         line = self.metadata.get("rail_line")
         if line is None:
             raise InputError("basis: no rail line stored (a rail basis of this version has one; rebuild it)")
+        checks.choice("rail_line kind", line["kind"], RAIL_LINE_KINDS)
         return line
 
     def save(self, path):

@@ -53,6 +53,13 @@ The residual is then the static response of the section modes of orders n <= N b
 f_near: it vanishes at f_max = f_near and falls monotonically to it, and modes + residual converge as
 f_max grows (validation/solid_truncation.py).
 
+Ring rail (``ends="periodic"``, issue #18): a closed rail of circumference L, for runs that a vehicle
+circles. The same section problems at k = 2 pi n / L; each order n >= 1 carries two modes per section
+mode, u ~ (U_x cos(k x + phi), U_y, U_z sin(k x + phi)) with phi = 0 and pi / 2 (any phi solves the
+same problem: a shift in x), and n = 0 the axial problem (phi = 0) and the transverse plane-strain
+problem (phi = pi / 2, with the rigid section motions at 0 Hz). Ring order n is pinned order 2 n of the
+same length; with N pads every L / N the pad coupling splits into the harmonic classes n mod N.
+
 Use: `waveguide_rail_basis` returns the `ModalBasis` for the coupled model (node sets at requested
 x positions, pads); `waveguide_modes` returns the `WaveguideModes` behind it, whose `shapes_at`
 evaluates the shapes at any (x, section point), e.g. under moving wheels. The per-order problems are
