@@ -6,7 +6,7 @@ import pytest
 
 from cvts_mbs import InputError
 from cvts_mbs.modal.basis import BASIS_FORMAT, ModalBasis
-from cvts_mbs.modal.beam import beam_rail_basis, beam_rail_matrices
+from cvts_mbs.modal.beam import beam_rail_basis, beam_rail_matrices, timoshenko_element_matrices
 from cvts_mbs.modal import cache
 from cvts_mbs.modal.cache import cache_key, cached_basis
 from cvts_mbs.modal.profiles import SECTION_POINTS
@@ -115,6 +115,16 @@ def test_clamped_element_compliance_against_castigliano():
     compliance = clamped_element_compliance(xi, h, ei, kga)
     assert compliance[0] == compliance[-1] == 0.0
     assert np.allclose((compliance - bending)[1:-1], shear[1:-1], rtol=1e-3, atol=0)
+
+
+def test_clamped_element_compliance_is_the_condensed_fe_elements():
+    """The closed form against the two FE elements of lengths a, b (`timoshenko_element_matrices`, Gauss
+    integration of the shape functions), assembled and condensed to the load point: round-off."""
+    ei, kga = beam_stiffnesses()
+    xi, h = np.array([0.05, 0.3, 0.5, 0.77]), 0.02625
+    stiffness, _ = timoshenko_element_matrices(np.concatenate([xi, 1 - xi]) * h, ei, kga, 1.0, 1.0)
+    condensed = np.linalg.inv(stiffness[:xi.size, 2:, 2:] + stiffness[xi.size:, :2, :2])[:, 0, 0]
+    assert np.allclose(clamped_element_compliance(xi, h, ei, kga), condensed, rtol=1e-12, atol=0)
 
 
 def test_beam_residual_at_nodes_is_the_stored_diagonal(padded_beam):

@@ -7,6 +7,7 @@ at the nodes that carry forces or outputs, grouped in named node sets.
 """
 
 import dataclasses
+import functools
 import hashlib
 import json
 from pathlib import Path
@@ -168,9 +169,8 @@ class ModalBasis:
         x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
         if plane not in line["planes"]:
             return np.zeros((x.size, self.n_modes))             # no axial DOF, or the plane is not modelled
-        nodes = self.node_sets["running_surface"]
         section = line["planes"][plane]
-        return rail_line.element_rows(x, self.coordinates[nodes, 0], self.shapes[nodes, component],
+        return rail_line.element_rows(x, self._beam_line["node_x_m"], self._beam_line[plane],
                                       self.arrays[f"line_rotation_{plane}"], section["bending_stiffness_N_m2"],
                                       section["shear_stiffness_N"], periodic=line["ends"] == "periodic")
 
@@ -195,12 +195,20 @@ class ModalBasis:
             return rail_line.sine_residual(x_m, self.arrays["line_residual_wavenumbers_rad_m"],
                                            self.arrays["line_residual_phases_rad"],
                                            self.arrays["line_residual_terms_m_N"])
-        nodes = self.node_sets["running_surface"]
         section = line["planes"]["vertical"]
-        return rail_line.element_residual(x_m, self.coordinates[nodes, 0],
+        return rail_line.element_residual(x_m, self._beam_line["node_x_m"],
                                           self.arrays["line_residual_element_blocks_m_N"],
                                           section["bending_stiffness_N_m2"], section["shear_stiffness_N"],
                                           periodic=line["ends"] == "periodic")
+
+    @functools.cached_property
+    def _beam_line(self):
+        """A beam rail's node positions along the running line and its nodal deflections per plane (taken
+        once: `rows_at` runs every time step of a moving-contact simulation)."""
+        nodes = self.node_sets["running_surface"]
+        return {"node_x_m": self.coordinates[nodes, 0].copy(),
+                **{plane: self.shapes[nodes, "xyz".index({"vertical": "z", "lateral": "y"}[plane])].copy()
+                   for plane in self._rail_line()["planes"]}}
 
     def _rail_line(self):
         from .rail_line import RAIL_LINE_KINDS

@@ -71,11 +71,6 @@ def _shape_functions(xi, length, phi):
     """
     x = xi[None, :]
     ell, ph = length[:, None], phi[:, None]
-    mu = 1.0 / (1.0 + ph)
-    n_w = [1 - 3 * x**2 + 2 * x**3 + ph * (1 - x),
-           ell * (x - 2 * x**2 + x**3 + ph * (x - x**2) / 2),
-           3 * x**2 - 2 * x**3 + ph * x,
-           ell * (-x**2 + x**3 + ph * (x**2 - x) / 2)]
     n_psi = [6 * (x**2 - x) / ell,
              1 - 4 * x + 3 * x**2 + ph * (1 - x),
              -6 * (x**2 - x) / ell,
@@ -88,9 +83,28 @@ def _shape_functions(xi, length, phi):
               (-4 + 6 * x - ph) / ell,
               -6 * (2 * x - 1) / ell**2,
               (-2 + 6 * x + ph) / ell]
+    return (deflection_shape_functions(xi, length, phi),
+            *(_scaled_set(f, length, phi, xi) for f in (n_psi, dn_w, dn_psi)))
+
+
+def deflection_shape_functions(xi, length, phi):
+    """Deflection shape functions N_w of the exact Timoshenko element at ``xi`` in [0, 1], (n_el, 4, n_xi):
+    w(xi) = N_w . (w1, psi1, w2, psi2) (the first set of `_shape_functions`; alone, for evaluations of the
+    field at moving points, `cvts_mbs.modal.rail_line`)."""
+    x = xi[None, :]
+    ell, ph = length[:, None], phi[:, None]
+    n_w = [1 - 3 * x**2 + 2 * x**3 + ph * (1 - x),
+           ell * (x - 2 * x**2 + x**3 + ph * (x - x**2) / 2),
+           3 * x**2 - 2 * x**3 + ph * x,
+           ell * (-x**2 + x**3 + ph * (x**2 - x) / 2)]
+    return _scaled_set(n_w, length, phi, xi)
+
+
+def _scaled_set(functions, length, phi, xi):
+    """Four shape-function expressions stacked to (n_el, 4, n_xi) and scaled by 1 / (1 + phi)."""
     shape = (length.size, 4, xi.size)
-    return tuple(mu[:, :, None] * np.broadcast_to(np.stack(np.broadcast_arrays(*f), axis=1), shape)
-                 for f in (n_w, n_psi, dn_w, dn_psi))
+    return (1.0 / (1.0 + phi))[:, None, None] * np.broadcast_to(np.stack(np.broadcast_arrays(*functions), axis=1),
+                                                               shape)
 
 
 def timoshenko_element_matrices(length_m, bending_stiffness_N_m2, shear_stiffness_N, mass_per_length_kg_m,

@@ -103,14 +103,14 @@ def locate_elements(x_m, node_x_m, periodic=False):
 
 def _element_shape_rows(x_m, node_x_m, bending_stiffness_N_m2, shear_stiffness_N, periodic):
     """Element start and end nodes (n_x,), (n_x,), N_w (n_x, 4) and xi (n_x,) at positions x."""
-    from .beam import _shape_functions
+    from .beam import deflection_shape_functions
 
     nodes = np.asarray(node_x_m, dtype=float)
     element, xi = locate_elements(x_m, nodes, periodic)
     size = nodes[1] - nodes[0]
     phi = 12 * bending_stiffness_N_m2 / (shear_stiffness_N * size**2)
     # a uniform mesh: one element length and shear parameter for all
-    n_w = _shape_functions(xi, np.array([size]), np.array([phi]))[0][0].T
+    n_w = deflection_shape_functions(xi, np.array([size]), np.array([phi]))[0].T
     return element, (element + 1) % nodes.size, n_w, xi
 
 
@@ -141,21 +141,23 @@ def clamped_element_compliance(xi, element_length_m, bending_stiffness_N_m2, she
     = 0), the load at xi h, m/N, (n_x,): the static field a point load inside an element adds to the
     FE interpolation of the nodal solution (the element's shape functions are the unloaded solutions).
 
-    Exact: the two exact static elements of lengths xi h and (1 - xi) h (`timoshenko_element_matrices`,
-    no mass) condensed to the load point. 0 at xi = 0 and 1. Euler-Bernoulli limit a^3 b^3 / (3 EI h^3).
+    Exact: the two parts of lengths a = xi h and b = (1 - xi) h as exact static Timoshenko elements,
+    condensed to the load point (w, psi). The end blocks of an exact element of length l are
+    s_l [[12, -+6 l], [-+6 l, (4 + phi_l) l^2]], s_l = EI / (l^3 (1 + phi_l)), phi_l = 12 EI / (kappa G A l^2)
+    (the closed form of `cvts_mbs.modal.beam.timoshenko_element_matrices`' K, Przemieniecki 1968), so
+    c = J_psipsi / det J with J = the end block of a plus the start block of b. 0 at xi = 0 and 1;
+    Euler-Bernoulli limit a^3 b^3 / (3 EI h^3).
     """
-    from .beam import timoshenko_element_matrices
-
     xi = np.atleast_1d(np.asarray(xi, dtype=float))
     inside = (xi > 1e-12) & (xi < 1 - 1e-12)
     compliance = np.zeros(xi.size)
-    if np.any(inside):
-        h = float(element_length_m)
-        lengths = np.concatenate([xi[inside], 1 - xi[inside]]) * h
-        stiffness, _ = timoshenko_element_matrices(lengths, bending_stiffness_N_m2, shear_stiffness_N, 1.0, 1.0)
-        n = int(inside.sum())
-        joint = stiffness[:n, 2:, 2:] + stiffness[n:, :2, :2]          # (w, psi) at the load point
-        compliance[inside] = np.linalg.inv(joint)[:, 0, 0]
+    a, b = xi[inside] * element_length_m, (1 - xi[inside]) * element_length_m
+    ei, kga = float(bending_stiffness_N_m2), float(shear_stiffness_N)
+    s_a, s_b = (ei / (l**3 * (1 + 12 * ei / (kga * l**2))) for l in (a, b))
+    phi_a, phi_b = 12 * ei / (kga * a**2), 12 * ei / (kga * b**2)
+    j_ww, j_wpsi = 12 * (s_a + s_b), -6 * (s_a * a - s_b * b)
+    j_psipsi = s_a * (4 + phi_a) * a**2 + s_b * (4 + phi_b) * b**2
+    compliance[inside] = j_psipsi / (j_ww * j_psipsi - j_wpsi**2)
     return compliance
 
 
