@@ -43,7 +43,7 @@ from cvts_mbs.track.influence import static_influence_line  # noqa: E402
 from cvts_mbs.track.wave_speed import free_rail_group_velocity, periodic_rail_group_velocity  # noqa: E402
 
 REPORT = Path(__file__).resolve().parent / "REPORT.md"
-REPORT_HEADING = "## 8. Wave arrival between wheelsets (issue #18)"
+REPORT_HEADING = "## 9. Wave arrival between wheelsets (issue #18)"
 SCENARIO = "wheel_flat_100kmh"
 RUNS = {"beam rail, point pads": {"rail_model": "beam", "support": "point"},
         "solid rail, surface pads": {"rail_model": "solid", "support": "surface"}}
