@@ -16,7 +16,7 @@ import pytest
 from cvts_mbs.errors import InputError
 from cvts_mbs.model import (analytic_wheel_load_N, build_model, contact_element, load_scenario, rail_pad_shapes,
                             static_equilibrium)
-from cvts_mbs.modal.solid import solid_rail_basis
+from cvts_mbs.modal.solid import axial_orders, solid_rail_basis
 from cvts_mbs.modal.waveguide import waveguide_rail_basis
 from cvts_mbs.solvers.frequency import RailReceptance, solve_frequency
 from cvts_mbs.solvers.time_domain import simulate
@@ -126,6 +126,22 @@ def test_pads_and_points_at_the_waveguide_layout():
     assert between.sum() == 2
     error = np.abs(u[between] - amplitude * np.sin(np.pi * x[between] / length)) / abs(amplitude)
     assert np.all(error < 1e-4) and np.all(error > 0)
+
+
+def test_axial_orders_of_the_fe_modes_are_the_waveguide_orders():
+    """The FE modes of a pinned rail are standing waves of one axial order each (`axial_orders`): the order of
+    each waveguide mode (exact sin / cos along x) is found again in the FE mode nearest in frequency (within
+    1 %: the FE's discretisation), for all waveguide modes to 3 kHz."""
+    length = 1.2
+    fe = solid_rail_basis("chn60", length_m=length, ends="pinned", element_size_m=0.05, section_size_m=0.02,
+                          f_max_hz=3500.0, half=True)
+    waveguide = waveguide_rail_basis("chn60", length_m=length, section_size_m=0.02, f_max_hz=3000.0, half=True)
+    orders = axial_orders(fe, length)
+    elastic = fe.frequencies_hz > 1.0
+    for frequency, order in zip(waveguide.frequencies_hz, waveguide.metadata["axial_orders"]):
+        nearest = np.argmin(np.where(elastic, np.abs(fe.frequencies_hz - frequency), np.inf))
+        assert fe.frequencies_hz[nearest] == pytest.approx(frequency, rel=0.01)
+        assert orders[nearest] == order, frequency
 
 
 def test_off_centre_contact_excites_torsion():

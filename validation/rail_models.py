@@ -39,8 +39,8 @@ REPORT_HEADING = "## 8. 3D solid FE rail against the waveguide rail (issue #17)"
 SHORT_TRACK = {"vehicle.geometry.half_bogie_spacing_m": 1.1, "vehicle.geometry.half_wheelbase_m": 0.3,
                "track.n_pads": 8, "track.end_damper_zone_m": 0.63}
 #: FE rail cases: (element size along the rail m, section size m, f_max Hz).
-CASES = ((0.126, 0.02, 3000.0), (0.063, 0.02, 3000.0), (0.063, 0.016, 4000.0), (0.063, 0.016, 6000.0),
-         (0.063, 0.012, 4000.0), (0.042, 0.016, 4000.0), (0.063, 0.008, 4000.0))
+CASES = ((0.126, 0.02, 3000.0), (0.063, 0.02, 3000.0), (0.063, 0.016, 4000.0), (0.063, 0.016, 10000.0),
+         (0.042, 0.016, 4000.0), (0.063, 0.016, 6000.0))
 FREQ_HZ = np.arange(20.0, 2000.0, 2.0)
 OUTPUTS = ("wheel_rail_force", "rail_acc")
 

@@ -29,6 +29,11 @@ Loads on the running surface: `solid_rail_basis` ``load_patches`` adds patch nod
 weights of a uniform pressure and their residual flexibility (static correction for the modes left
 out), since a point load on a solid has no converged truncated modal response.
 
+Stored points: a basis keeps its shapes only where forces act or outputs are read. A point between node
+layers (pad stations, output positions) or between the head-top nodes (an off-centre contact) takes the
+elements' own shape functions (quadratic along x and along the outline edge), so its values are the FE
+field there; `track_rail_basis` is the basis of the coupled model (``rail_model = "fe3d"``).
+
 DOF numbering of the unreduced model (`solid_rail_matrices`): node = layer * n_section_nodes +
 section_node, with the node layers at x = j * element_size / 2 (j = 0 .. 2 n_elements);
 dof = 3 * node + component (x, y, z).
@@ -1123,6 +1128,27 @@ def _stored_nodes(section, layer_x_m, pads, pad_length_m, support, patches, outp
     return stored, interpolation, node_sets, weights, pad_layout
 
 
+def axial_orders(basis, length_m):
+    """Axial order n of each mode of a pinned prismatic rail's basis, (n_modes,) int.
+
+    The FE rail's modes are standing Bloch waves (the mesh is uniform along x and the ends are symmetry planes):
+    u_y, u_z ~ sin(k_n x), u_x ~ cos(k_n x) at every section point, k_n = n pi / L, to the FE's own small
+    difference between corner and mid-side node layers. The order is the n whose waves carry the largest part
+    of the mode along the five section lines (least-squares projection of its values at their points onto
+    sin and cos of each order, n = 0 .. the points' resolution)."""
+    points = np.concatenate([basis.node_sets[name] for name in profiles.SECTION_POINTS])
+    x = basis.coordinates[points, 0]
+    n_orders = np.unique(np.round(x, 9)).size
+    wavenumbers = np.arange(n_orders) * np.pi / length_m
+    sines, cosines = np.sin(np.outer(x, wavenumbers)), np.cos(np.outer(x, wavenumbers))
+    captured = np.zeros((n_orders, basis.n_modes))
+    for component, waves in ((0, cosines), (1, sines), (2, sines)):
+        values = basis.shapes[points, component, :]                          # (n_points, n_modes)
+        norms = np.maximum(np.einsum("pn,pn->n", waves, waves), 1e-300)
+        captured += (waves.T @ values) ** 2 / norms[:, None]
+    return np.argmax(captured, axis=0)
+
+
 #: Half-width (m) of the running-surface strip whose static correction is the contact's residual
 #: flexibility in `track_rail_basis` (its length is half the rail height; notes there). CHN60, 5.04 m,
 #: 16 mm section, 63 mm elements: half-widths 15 and 25 mm give 1.01 / 1.06 and 0.96 / 0.99 of the
@@ -1134,7 +1160,7 @@ RESIDUAL_STRIP_HALF_WIDTH_M = 0.02
 def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, section_size_m=0.008, f_max_hz=7500.0,
                      pad_positions_m=None, pad_length_m=0.15, support="surface", pad_stations=5,
                      output_positions_m=None, residual_positions_m=None, contact_lateral_offset_m=0.0,
-                     factorisation="auto"):
+                     shortest_wavelength_m=None, factorisation="auto"):
     """The solid FE rail as the rail of the coupled model (`cvts_mbs.model`, rail model ``fe3d``).
 
     `solid_rail_basis` of the full section (both symmetry families about y = 0, so that an off-centre
@@ -1144,7 +1170,11 @@ def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, secti
     ``residual_positions_m``, the running-surface point at lateral position +offset (``contacts_0``,
     rail 0) and -offset (``contacts_1``, rail 1: the mirror image; ``contact_lateral_offset_m`` is
     positive towards the track centre on both rails). The axial rigid translation of the pinned rail
-    (0 Hz, no vertical motion) is left out.
+    (0 Hz, no vertical motion) is left out, and so are the modes of axial orders n > N =
+    floor(2 L / lambda_min) (`axial_orders`; lambda_min = ``shortest_wavelength_m``, default the rail height
+    H): waves shorter than lambda_min belong to the contact zone, whose deformation the Hertz spring carries
+    (the waveguide rail's convention, `cvts_mbs.modal.waveguide.axial_cutoff`). A point of the running surface
+    would pick up their static compliance, which grows as the mesh resolves shorter waves.
 
     Residual flexibility at the contacts (``metadata["residual_flexibility"]``, the diagonal): the
     static correction of a uniform pressure on a running-surface strip H / 2 long (H the rail height)
@@ -1166,18 +1196,24 @@ def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, secti
     output_positions_m : (n_out,) positions of the section points' extra nodes, m
     residual_positions_m : (n_c,) contact positions, m, or None (no contact points, no residual)
     contact_lateral_offset_m : lateral offset of the contacts from the centre line, m
+    shortest_wavelength_m : lambda_min, m, or None for the rail height
     factorisation : {"auto", "pardiso", "superlu"}
 
     Returns
     -------
     ModalBasis
         As `solid_rail_basis`, with node sets ``contacts_0``, ``contacts_1`` (one point per contact)
-        and metadata ``residual_flexibility`` = {``node_set``, ``positions_m``, ``matrix_m_N``
-        (n_c x n_c, diagonal), ``strip_half_length_m``, ``strip_half_width_m``}.
+        and metadata ``axial_orders`` (per mode), ``max_order`` (N), ``shortest_wavelength_m``,
+        ``n_modes_above_max_order`` and ``residual_flexibility`` = {``node_set``, ``positions_m``,
+        ``matrix_m_N`` (n_c x n_c, diagonal), ``strip_half_length_m``, ``strip_half_width_m``}.
     """
     offset = float(checks.as_finite_array("contact_lateral_offset_m", contact_lateral_offset_m))
+    height = float(np.ptp(profiles.rail_outline(profile)[:, 1]))
+    wavelength = height if shortest_wavelength_m is None else float(
+        checks.positive("shortest_wavelength_m", shortest_wavelength_m))
+    max_order = int(np.floor(2 * float(checks.positive("length_m", length_m)) / wavelength))
     contacts = [] if residual_positions_m is None else [float(x) for x in np.atleast_1d(residual_positions_m)]
-    strip = (float(np.ptp(profiles.rail_outline(profile)[:, 1])) / 4, RESIDUAL_STRIP_HALF_WIDTH_M)
+    strip = (height / 4, RESIDUAL_STRIP_HALF_WIDTH_M)
     points = {f"contact_{j}_{side}": (x, offset if side == 0 else -offset) for side in (0, 1)
               for j, x in enumerate(contacts)}
     strips = {f"residual_{j}": (x, *strip, offset) for j, x in enumerate(contacts)}
@@ -1185,15 +1221,22 @@ def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, secti
                              pad_positions_m=pad_positions_m, pad_length_m=pad_length_m, support=support,
                              factorisation=factorisation, load_patches=strips, output_positions_m=output_positions_m,
                              pad_stations=pad_stations, contact_points=points, consistent_patches=True)
-    elastic = solid.frequencies_hz >= RIGID_BODY_HZ
+    orders = axial_orders(solid, length_m)
+    elastic = (solid.frequencies_hz >= RIGID_BODY_HZ) & (orders <= max_order)
     node_sets = {name: nodes for name, nodes in solid.node_sets.items() if name not in points}
     metadata = dict(solid.metadata, model="fe3d", contact_lateral_offset_m=offset,
-                    n_rigid_body_modes_left_out=int(np.count_nonzero(~elastic)))
+                    n_rigid_body_modes_left_out=int(np.count_nonzero(solid.frequencies_hz < RIGID_BODY_HZ)),
+                    axial_orders=orders[elastic].tolist(), max_order=max_order, shortest_wavelength_m=wavelength,
+                    n_modes_above_max_order=int(np.count_nonzero(orders > max_order)))
     if contacts:
         for side in (0, 1):
             node_sets[f"contacts_{side}"] = np.concatenate([solid.node_sets[f"contact_{j}_{side}"]
                                                             for j in range(len(contacts))])
-        residual = [solid.metadata["load_patches"][name]["residual_flexibility_m_per_N"] for name in strips]
+        # the strips' static correction was taken against every mode solved: the modes left out add theirs
+        dropped = ~elastic & (solid.frequencies_hz >= RIGID_BODY_HZ)
+        residual = [solid.metadata["load_patches"][name]["residual_flexibility_m_per_N"] + float(np.sum(
+            (np.asarray(solid.metadata["load_patches"][name]["weights"]) @ solid.shapes[solid.node_sets[name], 2][:, dropped])
+            ** 2 / solid.omega_rad_s[dropped] ** 2)) for name in strips]
         metadata["residual_flexibility"] = dict(node_set="contacts_0", positions_m=contacts,
                                                 matrix_m_N=np.diag(residual).tolist(), strip_half_length_m=float(strip[0]),
                                                 strip_half_width_m=float(strip[1]))
