@@ -120,8 +120,9 @@ class Simulation:
 
         The options: the given values, else the scenario's ``[simulation]`` table, else the defaults
         (`simulation_options`); ``defects`` the names of the scenario's defects to apply (default all; ``()`` none).
-        ``progress``: the progress bar (default: the simulation's `progress`). Returns a `TimeResult` (its
-        ``status`` says whether it completed; its metadata holds the options).
+        ``progress``: the progress bar (default: the simulation's `progress`). The contacts stand or move as the
+        scenario's ``running.contacts`` says. Returns a `TimeResult` (its ``status`` says whether it completed; its
+        metadata holds the options).
         """
         from .excitation.defects import load_defects
         from .solvers.time_domain import simulate
@@ -241,7 +242,7 @@ def time_summary(result, defect_names=()):
         "scenario": meta["scenario"], "rail_model": meta["rail_model"], "wheelset_model": meta["wheelset_model"],
         "support": meta["support"], "speed_m_s": meta["speed_m_s"], "duration_s": meta["duration_s"],
         "step_s": meta["step_s"], "integrator": meta.get("integrator"), "fd_scheme": meta.get("scheme"),
-        "engine": meta.get("engine"), "wall_s_per_simulated_s": meta.get("wall_s_per_step", float("nan")) / meta["step_s"],
+        "engine": meta.get("engine"), "contacts": meta.get("contacts"), "wall_s_per_simulated_s": meta.get("wall_s_per_step", float("nan")) / meta["step_s"],
         "record_every": meta["record_every"], "friction": meta["friction"],
         "seed": meta.get("seed"), "irregularity": meta.get("irregularity"), "defects": list(defect_names),
         "spec_hash": meta.get("spec_hash"),

@@ -42,6 +42,10 @@ WHEELSET_MODELS = ("elastic", "rigid")
 SUPPORTS = ("surface", "point")
 #: Time-domain engines (`cvts_mbs.solvers.time_domain.simulate`): the co-simulation first (the default).
 ENGINES = ("cosim", "exudyn-monolithic")
+#: How the wheels meet the rail in the time domain (`cvts_mbs.solvers.time_domain.simulate`): each at one point of
+#: the rail with the irregularity moving under it (the frequency solver's model; the default), or running along
+#: the rail at the speed (`cvts_mbs.solvers.moving`).
+CONTACT_MOTIONS = ("stationary", "moving")
 #: Time integrators of the time domain (the default: `cvts_mbs.solvers.time_domain.DEFAULT_INTEGRATOR`).
 INTEGRATORS = ("generalized-alpha", "newmark", "rk4")
 #: Hertz coefficient fits (`cvts_mbs.elements.contact.hertz_coefficient`).
@@ -424,7 +428,11 @@ class OptionsTable(Table):
 
 
 class RunningTable(Table):
+    """The running conditions: the speed, and whether the contacts stay at one point of the rail or move along it
+    (`CONTACT_MOTIONS`)."""
+
     speed_km_h: Positive
+    contacts: Literal[CONTACT_MOTIONS] = "stationary"
 
 
 class ContactTable(Table):

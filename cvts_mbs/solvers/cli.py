@@ -6,7 +6,7 @@ import time
 
 from ..errors import SolverError
 from ..simulation import DEFAULT_SEED, FD_SCHEME_CHOICES, INTEGRATOR_CHOICES
-from ..spec import CONTACT_MODELS, ENGINES
+from ..spec import CONTACT_MODELS, CONTACT_MOTIONS, ENGINES
 from .time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, NEWTON_TOLERANCES
 
 
@@ -98,6 +98,9 @@ def register_simulate(subparsers):
                         help="time-domain engine: the co-simulation of the Exudyn vehicle with the compiled track "
                              "substructure, or every coordinate in Exudyn (the reference) (default: scenario, else "
                              "cosim)")
+    parser.add_argument("--contacts", choices=CONTACT_MOTIONS,
+                        help="the wheels at one point of the rail with the irregularity moving under them, or running "
+                             "along the rail at the speed ([running] contacts; default: scenario, else stationary)")
     parser.add_argument("--cache-dir", help="modal basis cache directory")
     parser.add_argument("--out", required=True, help="HDF5 results file")
     parser.add_argument("--json", dest="json_path", required=True, help="JSON summary")
@@ -114,7 +117,8 @@ def run_simulate(args):
                   folders=[("--plot", args.plot_dir, TIME_HISTORY_FILES)])
     started = time.perf_counter()
     sim = Simulation(args.scenario, cache_dir=args.cache_dir, progress=not args.quiet, rail_model=args.rail,
-                     wheelset_model=args.wheelset, support=args.support, **contact_overrides(args))
+                     wheelset_model=args.wheelset, support=args.support, **contact_overrides(args),
+                     **{"running.contacts": args.contacts})
     result = sim.simulate(args.duration, args.dt, args.seed, args.record_every, False if args.no_irregularity else None,
                           defects=args.defects, friction=not args.no_friction, newton_tolerances=args.newton_tolerances,
                           integrator=args.integrator, fd_scheme=args.fd_scheme, engine=args.engine)

@@ -19,6 +19,11 @@ The accepted step's loads then finish the track step (post-step). The vehicle's 
 Exudyn contains the contacts through H: ``K_c = (k_H^-1 + H_cc)^-1`` per rail with k_H linearised at the
 static loads.
 
+Moving contacts (`cvts_mbs.solvers.moving`): before each step's prediction the track takes the contact rows at
+the step's end, x_j(t_{n+1}), with their load response and compliance (`TrackSubstructure.place_contacts`,
+exact), and the contact law the residual flexibility there; RK4 places the rows at each stage's time. The
+vehicle's Jacobian keeps the compliance at the first step (it only steers Newton).
+
 Either way the result is the monolithic engine's (`CoupledForces`, every coordinate in Exudyn) with the
 same integrator: the same discrete equations, the track part solved exactly in each step instead of in
 Exudyn's Newton iteration (tests/test_cosim.py: 0.1 N).
@@ -58,16 +63,18 @@ class CosimForces:
 
     Parameters as `CoupledForces` (``input_step_s`` follows from the integrator), plus ``spectral_radius`` (generalized-alpha rho_inf, the same as the
     vehicle's integrator), ``integrator`` ("rk4", "generalized-alpha" or "newmark", the vehicle's; the
-    implicit ones take the one-step path), ``damping_velocity`` and ``horizon_steps`` (`TrackSubstructure`). Call with the
+    implicit ones take the one-step path), ``damping_velocity`` and ``horizon_steps`` (`TrackSubstructure`), and ``moving`` (`MovingContacts`, or None: the
+    contacts stay at the model's positions). Call with the
     vehicle-side state (q, v, t) for the generalized forces on the vehicle's coordinates; `accept` once per
     accepted step.
     """
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
                  scheme="gl", spectral_radius=0.9, integrator="generalized-alpha", input_lead=0, damping_velocity="corrected",
-                 horizon_steps=None):
+                 horizon_steps=None, moving=None):
         q0 = np.asarray(static_q, dtype=float)
         self.model = model
+        self.moving = moving
         self.explicit = checks.choice("integrator", integrator, INPUT_SAMPLES_PER_STEP) == "rk4"
         self.vehicle_side = side = VehicleSide(model, q0, step_s, contact_input, friction, memory, scheme,
                                                step_s / INPUT_SAMPLES_PER_STEP[integrator], input_lead, horizon_steps)
@@ -76,13 +83,16 @@ class CosimForces:
         law = contact_law(model, q0, contact)
         # the compiled law (`contact_force_law`): kind, its three parameters, the cells' gaps (Winkler only)
         self._cell_gap, self._no_cells = np.zeros(0), np.zeros((8, 0))
+        # moving contacts: the series compliance follows the contacts (`_place_contacts`), in a copy of the law's
+        compliance = getattr(law, "compliance", None)
+        compliance = compliance.copy() if moving is not None and compliance is not None else compliance
         if isinstance(law, LinearisedContact):
             self._contact = (1, law.static_load, law.stiffness, law.static_approach_m)
         elif isinstance(law, WinklerContact):
-            self._contact = (2, law.cell_stiffness_N_m, law.compliance, np.zeros(8))
+            self._contact = (2, law.cell_stiffness_N_m, compliance, np.zeros(8))
             self._cell_gap = law.cell_gap_m
         else:
-            self._contact = (0, law.G, law.compliance, np.zeros(8))
+            self._contact = (0, law.G, compliance, np.zeros(8))
         self.contact = law
         rails = [model.blocks["rail_0"], model.blocks["rail_1"]]
         q_rails = np.vstack([q0[rails[0]], q0[rails[1]]])
@@ -110,6 +120,7 @@ class CosimForces:
         self._committed = {"top": y0[:, :4].T.ravel(), "pad_mean": pad_mean,
                            "friction": self.friction_force.copy()}
         track.start(self._loads(self.contact_force, self.friction_force))
+        self._place_contacts(self.step_s)
         self._free = track.predict()
         self._last = None
         self._stage = 0               # RK4: the next stage Exudyn evaluates (0-3, then 4: the step's result)
@@ -122,6 +133,15 @@ class CosimForces:
         loads[:, :4] = -contact_force.reshape(4, 2).T
         loads[:, 4:] = friction_force.reshape(2, -1)
         return loads
+
+    def _place_contacts(self, t, one_step=True):
+        """Moving contacts: the track's contact rows (with their one-step solve, `TrackSubstructure.place_contacts`)
+        and the contact law's series compliance at time t (s); nothing for stationary contacts."""
+        if self.moving is None:
+            return
+        rows, residual = self.moving.at(t)
+        self.track.place_contacts(rows, one_step)
+        self._contact[2][:] = np.repeat(residual, 2)
 
     def _update_committed_laws(self):
         """The step's affine primary Zener law after a commit."""
@@ -147,6 +167,9 @@ class CosimForces:
             top, deflection0 = self._committed["top"], self._committed["pad_mean"]
             compliance, friction = self._no_compliance, False
             contact_force, friction_force = self.contact_force.copy(), self._committed["friction"].copy()
+            if self.moving is not None:          # the start: the contact law at the start positions
+                return self._vehicle_forces(q, v, t, base, top, deflection0, compliance, friction, contact_force,
+                                            friction_force, np.repeat(self.moving.at(t)[1], 2))
         return self._vehicle_forces(q, v, t, base, top, deflection0, compliance, friction, contact_force,
                                     friction_force)
 
@@ -162,6 +185,7 @@ class CosimForces:
                 np.array_equal(self._reuse[1], v):
             track.reuse_stage()                         # the last step's result: the same state and forces
             return self._reuse[2]
+        self._place_contacts(t, one_step=False)
         y = track.stage(stage, fraction)
         base = self._primary_zener.affine(fraction)[0]
         out = self._vehicle_forces(q, v, t, base, y[:, :4].T.ravel(), -y[:, 4:].ravel(), self._no_compliance,
@@ -170,10 +194,13 @@ class CosimForces:
         self._last = self._last + (y,)
         return out
 
-    def _vehicle_forces(self, q, v, t, base, top, deflection0, compliance, friction, contact_force, friction_force):
-        """The compiled vehicle-side evaluation (`vehicle_forces`); keeps the trial in ``_last``."""
+    def _vehicle_forces(self, q, v, t, base, top, deflection0, compliance, friction, contact_force, friction_force,
+                        series_compliance=None):
+        """The compiled vehicle-side evaluation (`vehicle_forces`; ``series_compliance`` (8) m/N replaces the
+        contact law's series compliance); keeps the trial in ``_last``."""
         side = self.vehicle_side
         kind, first, second, third = self._contact
+        second = second if series_compliance is None else series_compliance
         cells = side.cell_profile(t)
         iterations = vehicle_forces(
             np.ascontiguousarray(q), np.ascontiguousarray(v), side.rows, side.secondary_rate_rows,
@@ -258,6 +285,7 @@ class CosimForces:
             self._stage = 0
             self._reuse = (np.array(q), np.array(v), self._out.copy())
         else:
+            self._place_contacts((self.committed_steps + 1) * self.step_s)
             self._free = self.track.predict()
         self._last = None
         return (lambda: self._state(q, v, a)), t, forces

@@ -28,6 +28,7 @@ interpolated between the steps, `cvts_mbs.elements.fractional.ZenerStepper.force
 deviations from it, so on a smooth track the system stays at rest.
 """
 
+import copy
 import dataclasses
 import time
 
@@ -225,6 +226,8 @@ class CoupledForces:
         kappa h 2 zeta omega (3 a_{n+1} - 4 a_n + a_{n-1}), with Newmark's a_{n+1} = (q - q_pred) / (beta h^2)
         from the committed state (`element_forces` with ``acceleration``; not in the start's accelerations,
         which the track's start computes without it too)
+    moving : `cvts_mbs.solvers.moving.MovingContacts`, or None (the contacts stay at the model's positions): the
+        rail top's rows under the contacts and the contacts' series compliance at each trial time
 
     Trial states may lie inside the step (t_{n-1} < t < t_n, explicit Runge-Kutta stages): the FD laws
     are then evaluated at that time (`ZenerStepper.force`'s fraction), the irregularity interpolated.
@@ -238,7 +241,7 @@ class CoupledForces:
 
     def __init__(self, model, static_q, step_s, contact_input, friction=True, memory="fast", contact="nonlinear",
                  scheme="gl", input_step_s=None, input_lead=0, integrator="generalized-alpha",
-                 damping_velocity="corrected", horizon_steps=None):
+                 damping_velocity="corrected", horizon_steps=None, moving=None):
         groups = model.groups
         blocks = model.blocks
         self.vehicle_side = VehicleSide(model, static_q, step_s, contact_input, friction, memory, scheme,
@@ -248,6 +251,9 @@ class CoupledForces:
         q0 = np.asarray(static_q, dtype=float)
         self.gravity = model.gravity
         self.hertz = contact_law(model, q0, contact)
+        self.moving = moving
+        if moving is not None:          # its series compliance follows the contacts (`_evaluate`)
+            self.hertz = copy.deepcopy(self.hertz)
         dampers = groups["end_dampers"]
         self.damping = dampers.damping
 
@@ -327,6 +333,10 @@ class CoupledForces:
         if last is not None and last[0] == t and np.array_equal(last[1], q) and np.array_equal(last[2], v):
             return last[3], last[4]
         fraction = step_fraction(t, self.step_s, self.committed_steps)
+        if self.moving is not None:
+            rows, residual = self.moving.at(t)
+            self.rail_rows[:4] = rows
+            self.hertz.compliance[:] = np.repeat(residual, 2)
         side = self.vehicle_side.side
         d, f = self.vehicle_side.evaluate(q[side], v[side], fraction)
         d.update(self._rail_products(q))
@@ -506,10 +516,12 @@ class _Recorder:
 
     ``blocks``: index arrays into the model's coordinates in which the engine hands over its state
     (`record`); default one block of all coordinates in model order. The outputs are computed only at the
-    kept steps (every ``record_every``-th), directly from those blocks.
+    kept steps (every ``record_every``-th), directly from those blocks. With ``moving``
+    (`cvts_mbs.solvers.moving.MovingContacts`) the rail's outputs under the wheels (``rail_contact`` and the
+    section points ``rail_<point>``) follow the contacts.
     """
 
-    def __init__(self, model, forces, n_steps, record_every, progress, blocks=None):
+    def __init__(self, model, forces, n_steps, record_every, progress, blocks=None, moving=None):
         self.model = model
         self.forces = forces
         self.every = int(record_every)
@@ -518,13 +530,18 @@ class _Recorder:
         # dense transpose: (3, n_q) @ (n_q, n_out) is ~4x faster per step than the sparse product
         self.full_columns = sp.vstack([model.outputs[name] for name in self.names]).T.toarray()
         blocks = [np.arange(model.n_q)] if blocks is None else blocks
+        sizes = np.cumsum([0] + [model.outputs[name].shape[0] for name in self.names])
+        self.output_slices = {name: slice(a, b) for name, a, b in zip(self.names, sizes[:-1], sizes[1:])}
+        self.moving, self.blocks = moving, blocks
+        self.moving_outputs = [] if moving is None else [name for name in self.names if name.startswith("rail_")]
+        fixed = self.full_columns.copy()
+        for name in self.moving_outputs:
+            fixed[:, self.output_slices[name]] = 0.0
         # per block only the outputs that read it: (rows of the block, output indices)
         self.output_columns = []
         for index in blocks:
-            used = np.flatnonzero(np.any(self.full_columns[index] != 0, axis=0))
-            self.output_columns.append((np.ascontiguousarray(self.full_columns[np.ix_(index, used)]), used))
-        sizes = np.cumsum([0] + [model.outputs[name].shape[0] for name in self.names])
-        self.output_slices = {name: slice(a, b) for name, a, b in zip(self.names, sizes[:-1], sizes[1:])}
+            used = np.flatnonzero(np.any(fixed[index] != 0, axis=0))
+            self.output_columns.append((np.ascontiguousarray(fixed[np.ix_(index, used)]), used))
         self.kinematics = {kind: np.full((n_rows, sizes[-1]), np.nan)
                            for kind in ("displacement", "velocity", "acceleration")}
         n_pads = 2 * model.scenario.track.n_pads
@@ -542,18 +559,31 @@ class _Recorder:
 
             self.bar = tqdm(total=n_steps, unit="step", desc="time domain", mininterval=1.0)
 
-    def _outputs(self, parts):
-        """(n_out, 3) output displacements, velocities, accelerations from the (3, n_b) state blocks."""
+    def _outputs(self, parts, t):
+        """(n_out, 3) output displacements, velocities, accelerations at t (s) from the (3, n_b) state blocks."""
         values = np.zeros((self.full_columns.shape[1], 3))
         for part, (columns, used) in zip(parts, self.output_columns):
             values[used] += (part @ columns).T
+        if self.moving_outputs:
+            state = np.empty((3, self.model.n_q))
+            for part, index in zip(parts, self.blocks):
+                state[:, index] = part
+            rails = [state[:, self.model.blocks[f"rail_{side}"]] for side in (0, 1)]
+            for name in self.moving_outputs:
+                if name == "rail_contact":          # wheelset k // 2 on rail k % 2
+                    rows = self.moving.at(t)[0]
+                    values[self.output_slices[name]] = [rails[k % 2] @ rows[k // 2] for k in range(8)]
+                else:                               # a section point of rail 0 under wheelset 1
+                    values[self.output_slices[name]] = [rails[0] @ self.moving.section_rows(t, name[len("rail_"):])]
         return values
 
     def initial(self, q, forces=None):
         """Record the static start (t = 0, at rest); ``forces`` the element forces there (default: from the
         force model)."""
         rest = np.zeros_like(q)
-        values = (np.vstack([q, rest, rest]) @ self.full_columns).T
+        state = np.vstack([q, rest, rest])
+        values = (state @ self.full_columns).T if self.moving is None else \
+            self._outputs([state[:, index] for index in self.blocks], 0.0)
         self._store(values, 0.0, self.forces.element_forces(q, rest, 0.0) if forces is None else forces)
 
     def _store(self, values, t, f):
@@ -585,7 +615,7 @@ class _Recorder:
             raise SolverError(f"time integration diverged at t = {t:.6g} s (non-finite wheel-rail force)")
         if self.step % self.every:
             return True
-        values = self._outputs(state())
+        values = self._outputs(state(), t)
         self._store(values, t, f)
         largest = np.max(np.abs(values[:, 0]))
         if not largest <= DIVERGENCE_LIMIT_M:   # also catches NaN
@@ -697,10 +727,27 @@ def default_step_s(model, integrator=DEFAULT_INTEGRATOR):
     return STEP_LADDER_S[-1]
 
 
+def _moving_contacts(model, contacts, contact, duration_s):
+    """The run's `MovingContacts` for ``contacts`` "moving" (default the scenario's ``running.contacts``), or None
+    for "stationary"; InputError for the linearised contact law (its stiffness is the stationary contact's) or a
+    path off the rail."""
+    from ..spec import CONTACT_MOTIONS
+    from .moving import MovingContacts
+
+    if contacts is None:
+        contacts = model.scenario.spec.running.contacts
+    if checks.choice("contacts", contacts, CONTACT_MOTIONS) == "stationary":
+        return None
+    if contact == "linear":
+        raise InputError("contact: 'linear' needs contacts = 'stationary' (the linearised law is the stationary "
+                         "contact's, for the cross-checks with the frequency solver), got contacts = 'moving'")
+    return MovingContacts(model, duration_s)
+
+
 def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=True, memory="fast",
              record_every=1, progress=True, spectral_radius=0.9, fade_in_s=FADE_IN_S, contact="nonlinear",
              newton_tolerances=NEWTON_TOLERANCES, scheme=DEFAULT_FD_SCHEME, integrator=DEFAULT_INTEGRATOR, engine=None,
-             damping_velocity="corrected", metadata=None):
+             damping_velocity="corrected", contacts=None, metadata=None):
     """Integrate the coupled model from its static equilibrium over ``duration_s``.
 
     Parameters
@@ -730,6 +777,9 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
     damping_velocity : the velocity the rails' modal damping acts on under Newmark
         (`cvts_mbs.solvers.track.damping_correction`): "corrected" (fourth order, the default) or "integrator"
         (Newmark's own); both engines
+    contacts : "stationary" (each wheel at one point of the rail, the irregularity moving under it) or "moving"
+        (the wheels run along the rail from the model's positions at the speed, `cvts_mbs.solvers.moving`; a
+        point or Winkler contact law, not the linearised one); default the scenario's ``running.contacts``
     metadata : extra entries for the result's metadata (scenario file, seed, ...)
 
     Returns
@@ -753,6 +803,9 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
     n_steps = int(round(duration / step))
     if n_steps < 1:
         raise InputError(f"duration_s: must be at least one step ({step:g} s), got {duration:g}")
+    moving = _moving_contacts(model, contacts, contact, duration)
+    if moving is not None:
+        model = moving.model            # the contacts exact at their start (its static equilibrium)
     started = time.perf_counter()
     state = static_equilibrium(model)
     inputs, lead = contact_input_table(model, step, n_steps, integrator, profile, defects, fade_in_s)
@@ -765,8 +818,9 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
         from .cosim import CosimForces
 
         forces = CosimForces(model, state.q, step, inputs, friction, memory, contact, scheme, spectral_radius,
-                             integrator, input_lead=lead, damping_velocity=damping_velocity, horizon_steps=n_steps + 1)
-        recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks())
+                             integrator, input_lead=lead, damping_velocity=damping_velocity, horizon_steps=n_steps + 1,
+                             moving=moving)
+        recorder = _Recorder(model, forces, n_steps, every, progress, blocks=forces.state_blocks(), moving=moving)
         recorder.initial(state.q, forces.initial_forces())
 
         def post_step(q, v, a, t):   # Exudyn holds the vehicle side, the track substructure the rails
@@ -776,8 +830,9 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
     else:
         forces = CoupledForces(model, state.q, step, inputs, friction, memory, contact, scheme,
                                input_step_s=step / INPUT_SAMPLES_PER_STEP[integrator], input_lead=lead,
-                               integrator=integrator, damping_velocity=damping_velocity, horizon_steps=n_steps + 1)
-        recorder = _Recorder(model, forces, n_steps, every, progress)
+                               integrator=integrator, damping_velocity=damping_velocity, horizon_steps=n_steps + 1,
+                               moving=moving)
+        recorder = _Recorder(model, forces, n_steps, every, progress, moving=moving)
         recorder.initial(state.q)
         post_step, bodies, jacobian = recorder, flexible, {"jacobian_diagonal": forces.jacobian_diagonal(model)}
     status = "completed"
@@ -792,7 +847,7 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
             "record_every": every, "fade_in_s": fade_in_s, "friction": bool(friction), "memory": memory,
             "contact": contact, "contact_model": model.scenario.contact_model,
             "contact_filter": model.scenario.contact_filter, "newton_tolerances": list(newton_tolerances), "scheme": scheme,
-            "integrator": integrator, "engine": engine,
+            "integrator": integrator, "engine": engine, "contacts": "stationary" if moving is None else "moving",
             "damping_velocity": damping_velocity if integrator == "newmark" else "integrator",
             "spectral_radius": spectral_radius,
             "static_wheel_load_N": state.wheel_loads_N.tolist(), "wall_time_s": wall,

@@ -39,7 +39,7 @@ from .. import checks
 from ..errors import InputError
 from ..modal.basis import rail_blocks
 from ..model import rail_pad_shapes
-from .kernels import block_product, track_accept, track_predict, track_rates, track_stage
+from .kernels import block_product, contact_response, track_accept, track_predict, track_rates, track_stage
 
 #: Directions of the pad coupling G with eigenvalues below this fraction of the largest carry no FD
 #: element (their stiffness is below round-off of the largest; point support: none beyond the pads).
@@ -234,6 +234,18 @@ class TrackSubstructure:
         if self.damper_c.size:
             out -= ((y @ self.woodbury_ut.T) @ self.woodbury_w.T) @ self.woodbury_ut
         return out
+
+    def place_contacts(self, contact_rows, one_step=True):
+        """Move the contact rows of R (moving contacts, `cvts_mbs.solvers.moving`): the rail top at the 4 contacts
+        ``contact_rows`` (4, n_r), in the model's mode order, for the next step (or RK4 stage); with ``one_step``
+        also their columns M_eff^-1 R_c^T of the load response and their rows and columns of H
+        (`cvts_mbs.solvers.kernels.contact_response`, exact; the pad rows stay). ``rows`` keeps the model's
+        positions."""
+        self._rows[:4] = contact_rows[:, self.order]
+        if one_step:
+            h, _, _, _, beta, r, _ = self.constants
+            contact_response(h**2 * beta * r, self.offsets, self.sizes, self.inverse_blocks, self.woodbury_ut,
+                             self.woodbury_w, self._rows, 4, self.load_response_t, self.compliance)
 
     # explicit stages (classical RK4 in lockstep with Exudyn's RK44) ------------------------------
     #: Stage k starts from the committed state advanced by RK4_STEP[k] h along stage k - 1's rates; the

@@ -1,0 +1,99 @@
+"""Moving contacts (issue #18): the wheels run along the rail instead of standing on it.
+
+Wheel j is at x_j(t) = x_j0 + V t along both rails, x_j0 the model's contact positions
+(`cvts_mbs.model.CoupledModel.contact_positions_m`, where its static equilibrium holds: the car body centred
+over the rail) and V the scenario's speed. At each time the engines take the rail's rows under the contacts
+and the contact's own residual flexibility (in series with Hertz) at x_j(t), exactly
+(`cvts_mbs.modal.basis.ModalBasis.rows_at`, `residual_at`: the waveguide's harmonics, the beam's element
+shape functions). The irregularity is a function of the rail position: the wheel at x_j(t) reads the profile
+at s = s_0 + x_j(t) - x_00 (`cvts_mbs.solvers.time_domain.contact_inputs`), the same input as the stationary
+contacts' s_0 + V t - lag_j, so that the two differ only by where the rail is loaded.
+
+The run starts from the static equilibrium with these exact rows and residuals at x_j0 (`model`): the
+model's own contact rows are the basis' spline through its stored nodes (`contact_shapes`), which differ from
+the exact rows between the nodes.
+"""
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from ..model import contact_element
+
+
+class MovingContacts:
+    """The four wheelsets' contact positions on the rail over a run, and the rail's rows and residual there.
+
+    Parameters
+    ----------
+    model : CoupledModel
+    duration_s : the run's simulated time, s: the wheels' path must stay on the rail and out of its end
+        zones (the dampers), or InputError naming ``duration_s``
+
+    Attributes
+    ----------
+    start_m : (4,) x_j0, m; ``speed_m_s`` V, m/s
+    model : the model with its contacts' rail rows and series compliance exact at x_j0 (the run's model: its
+        static equilibrium is the start)
+    """
+
+    def __init__(self, model, duration_s):
+        self.rail = model.rail
+        self.start_m = np.array(model.contact_positions_m, dtype=float)
+        self.speed_m_s = float(model.scenario.speed_m_s)
+        track = model.scenario.track
+        travel = self.speed_m_s * float(duration_s)
+        end = track.rail_length_m - max(track.end_damper_zone_m, track.pad_spacing_m)
+        if self.start_m.max() + travel > end * (1 + 1e-12):
+            raise InputError(f"duration_s: moving contacts travel {travel:.4g} m in {duration_s:g} s at "
+                             f"{self.speed_m_s:.4g} m/s, but the leading wheel has {end - self.start_m.max():.4g} m "
+                             f"left before the rail's end zone ({track.rail_length_m:g} m rail); shorten the run or "
+                             f"lengthen the rail (track.n_pads)")
+        self._kept = {}
+        self.model = self._model_at_start(model)
+
+    def _model_at_start(self, model):
+        """A copy of ``model`` whose contact group has the exact rail rows and residual flexibility at x_j0 (the
+        wheel rows and every other group as the model's; the groups copied, so that the static forces of its
+        equilibrium stay its own)."""
+        contacts = model.groups["contacts"]
+        rows = contacts.rows.toarray()
+        top, residual = self.at(0.0)
+        for side in (0, 1):
+            rows[side::2, model.blocks[f"rail_{side}"]] = top
+        groups = {name: dataclasses.replace(group) for name, group in model.groups.items()}
+        groups["contacts"] = dataclasses.replace(contacts, rows=sp.csr_matrix(rows),
+                                                 element=contact_element(model.scenario, np.repeat(residual, 2)))
+        moved = dataclasses.replace(model, groups=groups)
+        # the model's caches that do not depend on the contacts (the pad coupling, the highest frequency)
+        moved.__dict__.update({key: value for key, value in model.__dict__.items()
+                               if key.startswith("_") and key != "_static_state"})
+        return moved
+
+    def positions_m(self, t):
+        """(4,) x_j(t) of wheelsets 1-4, m."""
+        return self.start_m + self.speed_m_s * t
+
+    def at(self, t):
+        """The rail top's rows under the four contacts (4, n_r), m/sqrt(kg), and the contacts' residual
+        flexibility (4,), m/N, at time t (s); kept for the last two times (the engines ask several times per
+        step, and the recorder at the step before the one being set up)."""
+        key = round(t * 1e12)            # ps: the integrator's times and n h may differ by round-off
+        if key not in self._kept:
+            x = self.positions_m(t)
+            residual = self.rail.residual_at(x) if self.rail.metadata.get("rail_line", {}).get("residual") \
+                else np.zeros(x.size)
+            if len(self._kept) >= 2:
+                del self._kept[min(self._kept)]
+            self._kept[key] = (self.rail.rows_at(x), residual)
+        return self._kept[key]
+
+    def section_rows(self, t, point):
+        """The row (n_r,) of a section point of the rail under wheelset 1 at time t (the recorded section
+        points), m/sqrt(kg). A beam rail's section is rigid: every point's vertical row is the running
+        surface's (`ModalBasis.rows_at`)."""
+        if self.rail.metadata["rail_line"]["kind"] == "beam":
+            return self.at(t)[0][0]
+        return self.rail.rows_at(self.positions_m(t)[:1], point=point)[0]

@@ -1,0 +1,227 @@
+"""Moving contacts (the wheels run along the rail): the track's moved one-step solve against its numpy solve,
+the co-simulation against the monolithic engine, the limit V -> 0 against the stationary contacts, the rail's
+deflection at 1 m/s against the exact static influence of the rail on its pads, the support-passing line at
+300 km/h, and the input errors."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cvts_mbs.errors import InputError
+from cvts_mbs.model import build_model, load_scenario, rail_weight_per_pad_N, static_equilibrium
+from cvts_mbs.simulation import random_profile
+from cvts_mbs.solvers.moving import MovingContacts
+from cvts_mbs.solvers.time_domain import simulate
+from cvts_mbs.solvers.track import TrackSubstructure
+from cvts_mbs.spec import load_spec
+from cvts_mbs.track.dynamic_stiffness import PeriodicRail, TimoshenkoBeam
+
+STEP = 4e-5            # s: resolves the small models' 2.5 kHz modes (as tests/test_cosim.py)
+TIGHT = (1e-10, 1e-8)  # Newton tolerances far below the compared 0.1 N
+ELEMENT_M = 0.02625    # the beam rail's element (slab_vossloh300: 24 per bay)
+
+
+def small_scenario(rail="beam", support="point", **overrides):
+    """The refined scenario with the rail and wheelset modes to 2.5 kHz (seconds per run)."""
+    scenario = load_scenario("refined_300kmh", rail_model=rail, support=support, **overrides)
+    track = dataclasses.replace(scenario.track, beam_rail_modes_f_max_hz=2500.0, rail_modes_f_max_hz=2500.0)
+    return dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2500.0)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def beam_point(cache):
+    return build_model(small_scenario(), cache_dir=cache)
+
+
+def with_speed(model, speed_m_s):
+    """The model at another speed (the bases do not depend on it)."""
+    return dataclasses.replace(model, scenario=dataclasses.replace(model.scenario, speed_m_s=speed_m_s))
+
+
+# ----------------------------------------------------------------------------------------------
+# the track's one-step solve at moved contacts
+# ----------------------------------------------------------------------------------------------
+
+def test_placed_contacts_give_the_one_step_solve_of_their_rows(beam_point):
+    """After `place_contacts` at positions between the nodes, the contact rows' load response M_eff^-1 R_c^T and
+    H equal the numpy solve of the moved rows (block-diagonal inverse and the dampers' Woodbury term,
+    `TrackSubstructure.solve`) to round-off; the pad rows' entries stay."""
+    model = beam_point
+    track = TrackSubstructure(model, static_equilibrium(model).q, STEP, 0.9, integrator="newmark")
+    before = track.compliance.copy()
+    assert track.damper_c.size > 0                       # the Woodbury term acts
+    rows = model.rail.rows_at(model.contact_positions_m + 0.2 * ELEMENT_M + 0.1)
+    track.place_contacts(rows)
+    moved = np.ascontiguousarray(track.rows.copy()[:, track.order])
+    moved[:4] = rows[:, track.order]
+    response = track.solve(moved)
+    h, _, _, _, beta, r, _ = track.constants
+    expected = h**2 * beta * r * moved @ response.T
+    scale = np.abs(expected).max()
+    assert np.abs(track.load_response_t - response).max() <= 1e-12 * np.abs(response).max()
+    assert np.abs(track.compliance - expected).max() <= 1e-12 * scale
+    assert np.abs(track.compliance[4:, 4:] - before[4:, 4:]).max() == 0.0
+    assert np.abs(track.compliance[:4, :4] - before[:4, :4]).max() > 1e-3 * np.abs(before[:4, :4]).max()
+
+
+# ----------------------------------------------------------------------------------------------
+# whole runs
+# ----------------------------------------------------------------------------------------------
+
+def test_cosim_equals_the_monolithic_engine_for_moving_contacts(beam_point):
+    """0.02 s at 300 km/h under the German spectrum (1.7 m of travel: 63 beam elements, 2.6 bays), friction on:
+    the engines agree to 0.1 N on the wheel-rail and pad forces and to 1e-9 m on the wheels and the rail under
+    them; the rail outputs follow the contacts (the start differs from the stationary run's by the exact rows
+    against the basis' spline between nodes only, and the runs then part)."""
+    model = beam_point
+    profile = random_profile(model, 0.02, seed=1)
+    runs = {engine: simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT,
+                             engine=engine, contacts="moving") for engine in ("cosim", "exudyn-monolithic")}
+    cosim, monolithic = runs["cosim"], runs["exudyn-monolithic"]
+    assert cosim.status == monolithic.status == "completed"
+    assert cosim.metadata["contacts"] == "moving"
+    assert np.ptp(monolithic.force["wheel_rail"]) > 1e3
+    np.testing.assert_allclose(cosim.force["wheel_rail"], monolithic.force["wheel_rail"], rtol=0, atol=0.1)
+    np.testing.assert_allclose(cosim.force["pads"], monolithic.force["pads"], rtol=0, atol=0.1)
+    for name in ("wheelset", "rail_contact"):
+        np.testing.assert_allclose(cosim.displacement[name], monolithic.displacement[name], rtol=0, atol=1e-9)
+    stationary = simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT)
+    assert stationary.metadata["contacts"] == "stationary"
+    assert np.abs(stationary.force["wheel_rail"] - cosim.force["wheel_rail"]).max() > 100.0
+
+
+@pytest.fixture(scope="module")
+def node_aligned(cache):
+    """The small beam model with every contact on a rail node (half wheelbase and bogie spacing whole elements):
+    there the basis' stored rows and residual are the exact ones, so that the stationary and moving runs start
+    from the same static state."""
+    vehicle = load_scenario("refined_300kmh").spec.vehicle.geometry
+    overrides = {f"vehicle.geometry.{key}": round(getattr(vehicle, key) / ELEMENT_M) * ELEMENT_M
+                 for key in ("half_wheelbase_m", "half_bogie_spacing_m")}
+    model = build_model(small_scenario(**overrides), cache_dir=cache)
+    nodes = model.rail.coordinates[model.rail.node_sets["running_surface"], 0]
+    assert np.abs(np.subtract.outer(model.contact_positions_m, nodes)).min(axis=1).max() < 1e-9
+    return model
+
+
+def test_moving_contacts_tend_to_the_stationary_ones_as_the_speed_tends_to_zero(node_aligned):
+    """The same input in time (a 60 Hz and a 230 Hz line of the rail profile, faded in over 5 ms) at V = 0.05 and
+    0.1 m/s over 0.02 s (1 and 2 mm of travel): the moving contacts' wheel-rail forces differ from the
+    stationary contacts' by first order in V (the rows move by V t: rate 1 +- 0.1), and by < 5e-4 of the force's
+    swing at the lower speed (measured 2.3e-4: 2 N)."""
+    differences, speeds = [], (0.05, 0.1)
+    for speed in speeds:
+        model = with_speed(node_aligned, speed)
+        s0 = float(np.max(model.wheel_lags_m))
+
+        def profile(s, speed=speed, s0=s0):
+            t = (s - s0) / speed
+            return 2e-5 * np.sin(2 * np.pi * 60.0 * t) + 1e-5 * np.sin(2 * np.pi * 230.0 * t)
+
+        runs = [simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.005, friction=False,
+                         newton_tolerances=TIGHT, contacts=contacts) for contacts in ("stationary", "moving")]
+        assert all(run.status == "completed" for run in runs)
+        swing = np.ptp(runs[0].force["wheel_rail"])
+        assert swing > 5e3
+        differences.append(np.abs(runs[1].force["wheel_rail"] - runs[0].force["wheel_rail"]).max() / swing)
+    rate = np.polyfit(np.log(speeds), np.log(differences), 1)[0]
+    assert rate == pytest.approx(1.0, abs=0.1)
+    assert differences[0] < 5e-4
+
+
+@pytest.mark.slow
+def test_rail_deflection_at_1_m_s_is_the_static_influence_of_the_exact_track(cache):
+    """Beam rail on point pads made purely elastic (the Zener law with c = a b (1 + 1e-9), the law's limit c/a > b:
+    K*(omega) = b to 1e-9 at every frequency), no friction, a smooth track, 1 m/s over 0.35 s (each wheel crosses more than half a bay): the
+    rail's deflection under each wheel (its modal part, the recorded rail top, plus the contact's residual
+    flexibility times the force; less the rail weight's uniform b^-1 m' g d on the pads) equals the exact
+    infinite rail on its pads (`PeriodicRail` at 0 Hz: Timoshenko, supports every d of stiffness b) under the
+    four wheels' recorded forces on that rail, sum_k w(x_j; x_k) P_k, to 1e-3 (the modal rail with its pad and
+    contact residual vectors is statically exact, tests/test_wave_arrival.py; left: the residual's terms
+    between wheels 2.4 m and more apart, the pinned ends 5 m away and the quasi-static motion's inertia)."""
+    zener = load_scenario("refined_300kmh").track.pad.zener
+    a, b = float(np.ravel(zener.a)[0]), float(np.ravel(zener.b)[0])
+    scenario = small_scenario(**{"track.pad_element.fractional_zener.c_N_s_alpha_m": a * b * (1 + 1e-9)})
+    model = build_model(dataclasses.replace(scenario, speed_m_s=1.0), cache_dir=cache)
+    run = simulate(model, 0.35, STEP, progress=False, friction=False, newton_tolerances=TIGHT, contacts="moving",
+                   record_every=250)
+    assert run.status == "completed"
+    track = model.scenario.track
+    exact = PeriodicRail(TimoshenkoBeam.from_rail(model.scenario.rail), [0.0], track.pad_spacing_m, b)
+    moving = MovingContacts(model, 0.35)
+    weight = rail_weight_per_pad_N(model.scenario) / b
+    support = track.pad_positions_m[0]
+    phases = []
+    for row, t in enumerate(run.time_s):
+        x = moving.positions_m(t)
+        force = run.force["wheel_rail"][row].reshape(4, 2)
+        deflection = (-run.displacement["rail_contact"][row].reshape(4, 2) - weight
+                      + model.rail.residual_at(x)[:, None] * force)
+        influence = np.array([exact.receptance(xk - support, x - support)[0].real for xk in x])   # (load k, wheel j)
+        expected = influence.T @ force
+        assert np.abs(deflection / expected - 1).max() < 1e-3, t
+        phases.append(np.mod(x - support, track.pad_spacing_m))
+    # the wheels' positions in the bay cover the pad, quarter and mid-span
+    reach = np.minimum(np.concatenate(phases), track.pad_spacing_m - np.concatenate(phases))
+    assert reach.min() < 0.05 and reach.max() > 0.27
+
+
+@pytest.mark.slow
+def test_support_passing_is_the_largest_line_of_the_force_at_300_km_h(cache):
+    """Smooth track at 300 km/h, friction off, on a 100-bay rail (0.2 s: 16.7 m of travel): after the start's
+    transient (0.05 s) the wheel-rail force's largest spectral line (Hann window, zero-padded to 0.1 Hz) lies
+    at the support-passing frequency V / d = 132.3 Hz within 1 %."""
+    model = build_model(small_scenario(**{"track.n_pads": 100}), cache_dir=cache)
+    run = simulate(model, 0.2, STEP, progress=False, friction=False, contacts="moving")
+    assert run.status == "completed"
+    kept = run.time_s >= 0.05
+    force = run.force["wheel_rail"][kept, 0]
+    assert np.ptp(force) > 10.0
+    window = np.hanning(force.size)
+    n_fft = int(round(1 / (0.1 * STEP)))
+    spectrum = np.abs(np.fft.rfft((force - force.mean()) * window, n_fft))
+    freq = np.fft.rfftfreq(n_fft, STEP)
+    passing = model.scenario.speed_m_s / model.scenario.track.pad_spacing_m
+    assert freq[np.argmax(spectrum)] == pytest.approx(passing, rel=0.01)
+
+
+# ----------------------------------------------------------------------------------------------
+# input errors
+# ----------------------------------------------------------------------------------------------
+
+def test_bad_contacts_values_give_one_line_errors_naming_the_key(beam_point):
+    with pytest.raises(InputError, match=r"running\.contacts: must be one of stationary, moving; got 'movin' "
+                                         r"\(did you mean 'moving'\?\)$"):
+        load_spec("refined_300kmh", **{"running.contacts": "movin"})
+    with pytest.raises(InputError, match=r"^contacts: must be one of stationary, moving"):
+        simulate(beam_point, 0.001, STEP, progress=False, contacts="rolling")
+    with pytest.raises(InputError, match=r"^duration_s: moving contacts travel 8\.333 m in 0\.1 s at 83\.33 m/s, but "
+                                         r"the leading wheel has 1\.77 m left"):
+        simulate(beam_point, 0.1, STEP, progress=False, contacts="moving")
+    with pytest.raises(InputError, match=r"^contact: 'linear' needs contacts = 'stationary'"):
+        simulate(beam_point, 0.001, STEP, progress=False, contacts="moving", contact="linear")
+
+
+def test_the_scenario_key_and_the_command_line_select_the_moving_contacts(tmp_path):
+    """``[running] contacts`` is the default of `simulate`; ``cvts-mbs simulate --contacts moving`` overrides it
+    (the results' spec says so)."""
+    from test_simulate_cli import reduced_scenario
+
+    from cvts_mbs.cli import main
+    from cvts_mbs.results import read_time_results
+
+    scenario = reduced_scenario(tmp_path)
+    out, summary = tmp_path / "run.h5", tmp_path / "run.json"
+    code = main(["simulate", str(scenario), "--out", str(out), "--json", str(summary), "--cache-dir",
+                 str(tmp_path / "cache"), "--contacts", "moving"])
+    assert code == 0
+    result = read_time_results(out)
+    assert result.metadata["contacts"] == "moving" and result.metadata["spec"]["running"]["contacts"] == "moving"
+    model = build_model(load_scenario(str(scenario), **{"running.contacts": "moving"}), cache_dir=tmp_path / "cache")
+    assert simulate(model, 4e-4, 4e-5, progress=False).metadata["contacts"] == "moving"
