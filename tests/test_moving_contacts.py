@@ -49,17 +49,19 @@ def with_speed(model, speed_m_s):
 # ----------------------------------------------------------------------------------------------
 
 def test_placed_contacts_give_the_one_step_solve_of_their_rows(beam_point):
-    """After `place_contacts` at positions between the nodes, the contact rows' load response M_eff^-1 R_c^T and
-    H equal the numpy solve of the moved rows (block-diagonal inverse and the dampers' Woodbury term,
-    `TrackSubstructure.solve`) to round-off; the pad rows' entries stay."""
+    """`contact_solutions` for three placements between the nodes at once, then `place_contacts` of one: the contact
+    rows' load response M_eff^-1 R_c^T and H equal the numpy solve of the moved rows R (block-diagonal inverse and
+    the dampers' Woodbury term, `TrackSubstructure.solve`; H = h^2 beta r R S^T) to round-off; the pad rows'
+    entries stay."""
     model = beam_point
     track = TrackSubstructure(model, static_equilibrium(model).q, STEP, 0.9, integrator="newmark")
     before = track.compliance.copy()
     assert track.damper_c.size > 0                       # the Woodbury term acts
-    rows = model.rail.rows_at(model.contact_positions_m + 0.2 * ELEMENT_M + 0.1)
-    track.place_contacts(rows)
+    placements = np.stack([model.rail.rows_at(model.contact_positions_m + shift) for shift in (0.01, 0.1, 0.3)])
+    solutions = track.contact_solutions(placements)
+    track.place_contacts(*(part[1] for part in solutions))
     moved = np.ascontiguousarray(track.rows.copy()[:, track.order])
-    moved[:4] = rows[:, track.order]
+    moved[:4] = placements[1][:, track.order]
     response = track.solve(moved)
     h, _, _, _, beta, r, _ = track.constants
     expected = h**2 * beta * r * moved @ response.T
@@ -74,15 +76,18 @@ def test_placed_contacts_give_the_one_step_solve_of_their_rows(beam_point):
 # whole runs
 # ----------------------------------------------------------------------------------------------
 
-def test_cosim_equals_the_monolithic_engine_for_moving_contacts(beam_point):
-    """0.02 s at 300 km/h under the German spectrum (1.7 m of travel: 63 beam elements, 2.6 bays), friction on:
+@pytest.mark.parametrize("integrator, scheme", [("newmark", "bdf4"), ("rk4", "bdf2")])
+def test_cosim_equals_the_monolithic_engine_for_moving_contacts(beam_point, integrator, scheme):
+    """0.02 s at 300 km/h under the German spectrum (1.7 m of travel: 63 beam elements, 2.6 bays), friction on,
+    the default Newmark + BDF4 (the track's contact columns per step) and RK4 + BDF2 (the rows per stage):
     the engines agree to 0.1 N on the wheel-rail and pad forces and to 1e-9 m on the wheels and the rail under
     them; the rail outputs follow the contacts (the start differs from the stationary run's by the exact rows
     against the basis' spline between nodes only, and the runs then part)."""
     model = beam_point
     profile = random_profile(model, 0.02, seed=1)
     runs = {engine: simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT,
-                             engine=engine, contacts="moving") for engine in ("cosim", "exudyn-monolithic")}
+                             engine=engine, contacts="moving", integrator=integrator, scheme=scheme)
+            for engine in ("cosim", "exudyn-monolithic")}
     cosim, monolithic = runs["cosim"], runs["exudyn-monolithic"]
     assert cosim.status == monolithic.status == "completed"
     assert cosim.metadata["contacts"] == "moving"
@@ -91,7 +96,8 @@ def test_cosim_equals_the_monolithic_engine_for_moving_contacts(beam_point):
     np.testing.assert_allclose(cosim.force["pads"], monolithic.force["pads"], rtol=0, atol=0.1)
     for name in ("wheelset", "rail_contact"):
         np.testing.assert_allclose(cosim.displacement[name], monolithic.displacement[name], rtol=0, atol=1e-9)
-    stationary = simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT)
+    stationary = simulate(model, 0.02, STEP, profile=profile, progress=False, fade_in_s=0.01, newton_tolerances=TIGHT,
+                          integrator=integrator, scheme=scheme)
     assert stationary.metadata["contacts"] == "stationary"
     assert np.abs(stationary.force["wheel_rail"] - cosim.force["wheel_rail"]).max() > 100.0
 
@@ -135,16 +141,17 @@ def test_moving_contacts_tend_to_the_stationary_ones_as_the_speed_tends_to_zero(
     assert differences[0] < 5e-4
 
 
-@pytest.mark.slow
 def test_rail_deflection_at_1_m_s_is_the_static_influence_of_the_exact_track(cache):
     """Beam rail on point pads made purely elastic (the Zener law with c = a b (1 + 1e-9), the law's limit c/a > b:
     K*(omega) = b to 1e-9 at every frequency), no friction, a smooth track, 1 m/s over 0.35 s (each wheel crosses more than half a bay): the
     rail's deflection under each wheel (its modal part, the recorded rail top, plus the contact's residual
     flexibility times the force; less the rail weight's uniform b^-1 m' g d on the pads) equals the exact
     infinite rail on its pads (`PeriodicRail` at 0 Hz: Timoshenko, supports every d of stiffness b) under the
-    four wheels' recorded forces on that rail, sum_k w(x_j; x_k) P_k, to 1e-3 (the modal rail with its pad and
-    contact residual vectors is statically exact, tests/test_wave_arrival.py; left: the residual's terms
-    between wheels 2.4 m and more apart, the pinned ends 5 m away and the quasi-static motion's inertia)."""
+    four wheels' recorded forces on that rail, sum_k w(x_j; x_k) P_k, to 1e-3 (measured 8.9e-4; the modal rail
+    with its pad and contact residual vectors is statically exact, tests/test_wave_arrival.py; left: the
+    residual flexibility's terms between the contacts, which the contact law leaves out: 5.1e-4 of the
+    compliance between a bogie's wheels and 1.3e-4 more from the other bogie in the basis' stored residual
+    matrix; the pinned ends 5 m away, ~4e-5; the quasi-static motion's inertia)."""
     zener = load_scenario("refined_300kmh").track.pad.zener
     a, b = float(np.ravel(zener.a)[0]), float(np.ravel(zener.b)[0])
     scenario = small_scenario(**{"track.pad_element.fractional_zener.c_N_s_alpha_m": a * b * (1 + 1e-9)})
@@ -154,7 +161,7 @@ def test_rail_deflection_at_1_m_s_is_the_static_influence_of_the_exact_track(cac
     assert run.status == "completed"
     track = model.scenario.track
     exact = PeriodicRail(TimoshenkoBeam.from_rail(model.scenario.rail), [0.0], track.pad_spacing_m, b)
-    moving = MovingContacts(model, 0.35)
+    moving = MovingContacts(model, 0.35, STEP)
     weight = rail_weight_per_pad_N(model.scenario) / b
     support = track.pad_positions_m[0]
     phases = []
@@ -172,7 +179,6 @@ def test_rail_deflection_at_1_m_s_is_the_static_influence_of_the_exact_track(cac
     assert reach.min() < 0.05 and reach.max() > 0.27
 
 
-@pytest.mark.slow
 def test_support_passing_is_the_largest_line_of_the_force_at_300_km_h(cache):
     """Smooth track at 300 km/h, friction off, on a 100-bay rail (0.2 s: 16.7 m of travel): after the start's
     transient (0.05 s) the wheel-rail force's largest spectral line (Hann window, zero-padded to 0.1 Hz) lies

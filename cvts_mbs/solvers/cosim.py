@@ -20,8 +20,8 @@ Exudyn contains the contacts through H: ``K_c = (k_H^-1 + H_cc)^-1`` per rail wi
 static loads.
 
 Moving contacts (`cvts_mbs.solvers.moving`): before each step's prediction the track takes the contact rows at
-the step's end, x_j(t_{n+1}), with their load response and compliance (`TrackSubstructure.place_contacts`,
-exact), and the contact law the residual flexibility there; RK4 places the rows at each stage's time. The
+the step's end, x_j(t_{n+1}), with their load response and compliance (`TrackSubstructure.contact_solutions`,
+exact; computed for 64 steps at once), and the contact law the residual flexibility there; RK4 places the rows at each stage's time. The
 vehicle's Jacobian keeps the compliance at the first step (it only steers Newton).
 
 Either way the result is the monolithic engine's (`CoupledForces`, every coordinate in Exudyn) with the
@@ -135,12 +135,16 @@ class CosimForces:
         return loads
 
     def _place_contacts(self, t, one_step=True):
-        """Moving contacts: the track's contact rows (with their one-step solve, `TrackSubstructure.place_contacts`)
-        and the contact law's series compliance at time t (s); nothing for stationary contacts."""
+        """Moving contacts: the track's contact rows (with their one-step solve for the implicit step,
+        `TrackSubstructure.contact_solutions`, done for the chunk of samples at once) and the contact law's series
+        compliance at time t (s); nothing for stationary contacts."""
         if self.moving is None:
             return
-        rows, residual = self.moving.at(t)
-        self.track.place_contacts(rows, one_step)
+        residual = self.moving.at(t)[1]
+        if one_step:
+            self.track.place_contacts(*self.moving.derived(t, "track", self.track.contact_solutions))
+        else:
+            self.track.place_contacts(self.moving.at(t)[0][:, self.track.order])
         self._contact[2][:] = np.repeat(residual, 2)
 
     def _update_committed_laws(self):

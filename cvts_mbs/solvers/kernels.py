@@ -247,55 +247,6 @@ def track_predict(constants, q, v, a, a_previous, aux, static_load, modal_c, ome
 
 
 @njit(cache=True, fastmath=True)
-def contact_response(scale, offsets, sizes, inverse_blocks, woodbury_ut, woodbury_w, rows, n_contacts, load_response_t,
-                     compliance):
-    """The contact rows' part of the track's one-step solve after the rows moved (moving contacts).
-
-    For the first ``n_contacts`` rows R_i of ``rows`` (n_R, n), in the block order: S^T_i = M_eff^-1 R_i^T by the
-    block-diagonal inverse (``inverse_blocks``, the layout of `block_product`) and the dampers' Woodbury term
-    (U^T (n_d, n), W (n_d, n_d): M_eff^-1 = B^-1 - U W U^T), into ``load_response_t`` (n_R, n); then H's rows and
-    columns i of ``compliance`` (n_R, n_R) = ``scale`` R_i . S^T_j for every row j (the other rows' S^T are
-    kept: the pad rows do not move), scale = h^2 beta r."""
-    n_rows, n = rows.shape
-    n_d = woodbury_w.shape[0]
-    projected = np.empty(n_d)
-    for i in range(n_contacts):
-        row = rows[i]
-        out = load_response_t[i]
-        for b in range(offsets.size):
-            start, size = offsets[b], sizes[b]
-            for m in range(size):
-                out[start + m] = 0.0
-            for j in range(size):
-                weight = row[start + j]
-                entries = inverse_blocks[b, j]
-                for m in range(size):
-                    out[start + m] += entries[m] * weight
-        for d in range(n_d):
-            shape = woodbury_ut[d]
-            total = 0.0
-            for k in range(n):
-                total += shape[k] * row[k]
-            projected[d] = total
-        for d in range(n_d):
-            correction = 0.0
-            for e in range(n_d):
-                correction += woodbury_w[d, e] * projected[e]
-            shape = woodbury_ut[d]
-            for k in range(n):
-                out[k] -= correction * shape[k]
-    for i in range(n_contacts):
-        row = rows[i]
-        for j in range(n_rows):
-            response = load_response_t[j]
-            total = 0.0
-            for k in range(n):
-                total += row[k] * response[k]
-            compliance[i, j] = scale * total
-            compliance[j, i] = scale * total
-
-
-@njit(cache=True, fastmath=True)
 def track_rates(q, v, load, modal_c, omega2, damper_shapes, damper_c, rows, loads, a):
     """Accelerations (2, n) of the rails at (q, v) for an explicit stage: a = load - 2 zeta Omega v
     - Omega^2 q - D^T c D v + g R, with ``load`` (2, n) gravity and the pads' FD force, the dampers

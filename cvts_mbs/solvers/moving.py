@@ -22,6 +22,10 @@ import scipy.sparse as sp
 from ..errors import InputError
 from ..model import contact_element
 
+#: Samples whose rows the contacts evaluate at once (one `ModalBasis.rows_at` call per chunk: its per-call work
+#: is most of its cost for four positions); (64, 4, n_r) rows are 2 MB for the refined rail's 1009 modes.
+SAMPLES_PER_CHUNK = 64
+
 
 class MovingContacts:
     """The four wheelsets' contact positions on the rail over a run, and the rail's rows and residual there.
@@ -31,6 +35,8 @@ class MovingContacts:
     model : CoupledModel
     duration_s : the run's simulated time, s: the wheels' path must stay on the rail and out of its end
         zones (the dampers), or InputError naming ``duration_s``
+    step_s, samples_per_step : the time step, s, and the times per step at which the engines ask for the rows
+        (RK4: 2, its half-step stages): the sample grid, on which they are evaluated in chunks
 
     Attributes
     ----------
@@ -39,7 +45,7 @@ class MovingContacts:
         static equilibrium is the start)
     """
 
-    def __init__(self, model, duration_s):
+    def __init__(self, model, duration_s, step_s, samples_per_step=1):
         self.rail = model.rail
         self.start_m = np.array(model.contact_positions_m, dtype=float)
         self.speed_m_s = float(model.scenario.speed_m_s)
@@ -51,7 +57,8 @@ class MovingContacts:
                              f"{self.speed_m_s:.4g} m/s, but the leading wheel has {end - self.start_m.max():.4g} m "
                              f"left before the rail's end zone ({track.rail_length_m:g} m rail); shorten the run or "
                              f"lengthen the rail (track.n_pads)")
-        self._kept = {}
+        self.sample_s = float(step_s) / samples_per_step
+        self._chunks = {}
         self.model = self._model_at_start(model)
 
     def _model_at_start(self, model):
@@ -73,27 +80,66 @@ class MovingContacts:
         return moved
 
     def positions_m(self, t):
-        """(4,) x_j(t) of wheelsets 1-4, m."""
-        return self.start_m + self.speed_m_s * t
+        """(4,) x_j(t) of wheelsets 1-4 at time t (s), or (n_t, 4) at times (n_t,), m."""
+        return self.start_m + self.speed_m_s * np.asarray(t, dtype=float)[..., None]
+
+    def _sample(self, t):
+        """(chunk, row) of time t on the sample grid (`SAMPLES_PER_CHUNK` samples per chunk), or None off it."""
+        position = t / self.sample_s
+        index = round(position)
+        if abs(position - index) > 1e-6:
+            return None
+        return divmod(index, SAMPLES_PER_CHUNK)
+
+    def _chunk(self, number):
+        """The rows (n_s, 4, n_r) and residuals (n_s, 4) at the chunk's samples (one evaluation for all: the
+        positions are known in advance), and its section points' rows, filled on demand; the last two chunks kept."""
+        if number not in self._chunks:
+            times = (number * SAMPLES_PER_CHUNK + np.arange(SAMPLES_PER_CHUNK)) * self.sample_s
+            x = self.positions_m(times)
+            if len(self._chunks) >= 2:          # the engines ask for the next step while the recorder has this one
+                del self._chunks[min(self._chunks)]
+            self._chunks[number] = {"x": x, "rows": self.rail.rows_at(x.ravel()).reshape(x.shape + (-1,)),
+                                    "residual": self._residual(x.ravel()).reshape(x.shape), "sections": {}}
+        return self._chunks[number]
+
+    def _residual(self, x):
+        has_residual = self.rail.metadata.get("rail_line", {}).get("residual")
+        return self.rail.residual_at(x) if has_residual else np.zeros(x.size)
 
     def at(self, t):
         """The rail top's rows under the four contacts (4, n_r), m/sqrt(kg), and the contacts' residual
-        flexibility (4,), m/N, at time t (s); kept for the last two times (the engines ask several times per
-        step, and the recorder at the step before the one being set up)."""
-        key = round(t * 1e12)            # ps: the integrator's times and n h may differ by round-off
-        if key not in self._kept:
+        flexibility (4,), m/N, at time t (s). On the sample grid (the steps, and the half steps of RK4's stages)
+        evaluated for `SAMPLES_PER_CHUNK` samples at once (`ModalBasis.rows_at`, `residual_at`), else alone."""
+        sample = self._sample(t)
+        if sample is None:
             x = self.positions_m(t)
-            residual = self.rail.residual_at(x) if self.rail.metadata.get("rail_line", {}).get("residual") \
-                else np.zeros(x.size)
-            if len(self._kept) >= 2:
-                del self._kept[min(self._kept)]
-            self._kept[key] = (self.rail.rows_at(x), residual)
-        return self._kept[key]
+            return self.rail.rows_at(x), self._residual(x)
+        chunk = self._chunk(sample[0])
+        return chunk["rows"][sample[1]], chunk["residual"][sample[1]]
+
+    def derived(self, t, name, function):
+        """``function`` of the rows (n_s, 4, n_r) at the samples of t's chunk (a tuple of arrays over the samples:
+        an engine's work on the rows, done for the chunk at once), kept with the chunk under ``name``; returns
+        its entries at t. Off the sample grid, the function of t's rows alone."""
+        sample = self._sample(t)
+        if sample is None:
+            return tuple(part[0] for part in function(self.at(t)[0][None]))
+        chunk = self._chunk(sample[0])
+        if name not in chunk:
+            chunk[name] = function(chunk["rows"])
+        return tuple(part[sample[1]] for part in chunk[name])
 
     def section_rows(self, t, point):
         """The row (n_r,) of a section point of the rail under wheelset 1 at time t (the recorded section
-        points), m/sqrt(kg). A beam rail's section is rigid: every point's vertical row is the running
-        surface's (`ModalBasis.rows_at`)."""
+        points), m/sqrt(kg); on the sample grid evaluated for the chunk at once. A beam rail's section is rigid:
+        every point's vertical row is the running surface's (`ModalBasis.rows_at`)."""
         if self.rail.metadata["rail_line"]["kind"] == "beam":
             return self.at(t)[0][0]
-        return self.rail.rows_at(self.positions_m(t)[:1], point=point)[0]
+        sample = self._sample(t)
+        if sample is None:
+            return self.rail.rows_at(self.positions_m(t)[:1], point=point)[0]
+        chunk = self._chunk(sample[0])
+        if point not in chunk["sections"]:
+            chunk["sections"][point] = self.rail.rows_at(chunk["x"][:, 0], point=point)
+        return chunk["sections"][point][sample[1]]

@@ -727,7 +727,7 @@ def default_step_s(model, integrator=DEFAULT_INTEGRATOR):
     return STEP_LADDER_S[-1]
 
 
-def _moving_contacts(model, contacts, contact, duration_s):
+def _moving_contacts(model, contacts, contact, duration_s, step_s, samples_per_step):
     """The run's `MovingContacts` for ``contacts`` "moving" (default the scenario's ``running.contacts``), or None
     for "stationary"; InputError for the linearised contact law (its stiffness is the stationary contact's) or a
     path off the rail."""
@@ -741,7 +741,7 @@ def _moving_contacts(model, contacts, contact, duration_s):
     if contact == "linear":
         raise InputError("contact: 'linear' needs contacts = 'stationary' (the linearised law is the stationary "
                          "contact's, for the cross-checks with the frequency solver), got contacts = 'moving'")
-    return MovingContacts(model, duration_s)
+    return MovingContacts(model, duration_s, step_s, samples_per_step)
 
 
 def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=True, memory="fast",
@@ -803,7 +803,7 @@ def simulate(model, duration_s, step_s=None, profile=None, defects=(), friction=
     n_steps = int(round(duration / step))
     if n_steps < 1:
         raise InputError(f"duration_s: must be at least one step ({step:g} s), got {duration:g}")
-    moving = _moving_contacts(model, contacts, contact, duration)
+    moving = _moving_contacts(model, contacts, contact, duration, step, INPUT_SAMPLES_PER_STEP[integrator])
     if moving is not None:
         model = moving.model            # the contacts exact at their start (its static equilibrium)
     started = time.perf_counter()

@@ -39,7 +39,7 @@ from .. import checks
 from ..errors import InputError
 from ..modal.basis import rail_blocks
 from ..model import rail_pad_shapes
-from .kernels import block_product, contact_response, track_accept, track_predict, track_rates, track_stage
+from .kernels import block_product, track_accept, track_predict, track_rates, track_stage
 
 #: Directions of the pad coupling G with eigenvalues below this fraction of the largest carry no FD
 #: element (their stiffness is below round-off of the largest; point support: none beyond the pads).
@@ -235,17 +235,32 @@ class TrackSubstructure:
             out -= ((y @ self.woodbury_ut.T) @ self.woodbury_w.T) @ self.woodbury_ut
         return out
 
-    def place_contacts(self, contact_rows, one_step=True):
-        """Move the contact rows of R (moving contacts, `cvts_mbs.solvers.moving`): the rail top at the 4 contacts
-        ``contact_rows`` (4, n_r), in the model's mode order, for the next step (or RK4 stage); with ``one_step``
-        also their columns M_eff^-1 R_c^T of the load response and their rows and columns of H
-        (`cvts_mbs.solvers.kernels.contact_response`, exact; the pad rows stay). ``rows`` keeps the model's
-        positions."""
-        self._rows[:4] = contact_rows[:, self.order]
-        if one_step:
-            h, _, _, _, beta, r, _ = self.constants
-            contact_response(h**2 * beta * r, self.offsets, self.sizes, self.inverse_blocks, self.woodbury_ut,
-                             self.woodbury_w, self._rows, 4, self.load_response_t, self.compliance)
+    def contact_solutions(self, contact_rows):
+        """The one-step solve of moved contact rows (moving contacts, `cvts_mbs.solvers.moving`), for n_s
+        placements at once (dense products): ``contact_rows`` (n_s, 4, n_r) in the model's mode order.
+
+        Returns the rows in the block order (n_s, 4, n_r), their load response S_c^T = (M_eff^-1 R_c^T)^T
+        (n_s, 4, n_r) (`solve`: the block-diagonal inverse and the dampers' Woodbury term, exact) and their rows
+        of H (n_s, 4, n_R): h^2 beta r R_c [S_c; S_p]^T with the pads' S_p (their rows do not move)."""
+        n_s = contact_rows.shape[0]
+        rows = np.ascontiguousarray(contact_rows[:, :, self.order])
+        response = self.solve(rows.reshape(-1, self.n_r)).reshape(rows.shape)
+        h, _, _, _, beta, r, _ = self.constants
+        scale = h**2 * beta * r
+        compliance = np.empty((n_s, 4, self._rows.shape[0]))
+        compliance[:, :, :4] = scale * np.einsum("sin,sjn->sij", rows, response)
+        compliance[:, :, 4:] = scale * (rows.reshape(-1, self.n_r) @ self.load_response_t[4:].T).reshape(n_s, 4, -1)
+        return rows, response, compliance
+
+    def place_contacts(self, rows, response=None, compliance=None):
+        """Move the contact rows of R to ``rows`` (4, n_r), in the block order, for the next step (or RK4 stage),
+        with their load response (4, n_r) and rows of H (4, n_R) from `contact_solutions` (None for an RK4
+        stage, which needs neither). The pad rows stay; ``rows`` keeps the model's positions."""
+        self._rows[:4] = rows
+        if response is not None:
+            self.load_response_t[:4] = response
+            self.compliance[:4] = compliance
+            self.compliance[4:, :4] = compliance[:, 4:].T
 
     # explicit stages (classical RK4 in lockstep with Exudyn's RK44) ------------------------------
     #: Stage k starts from the committed state advanced by RK4_STEP[k] h along stage k - 1's rates; the
