@@ -31,7 +31,8 @@ import numpy as np  # noqa: E402
 
 from cvts_mbs import crosscheck  # noqa: E402
 from cvts_mbs.io import write_report_sections  # noqa: E402
-from cvts_mbs.model import build_model, load_scenario, rail_pad_shapes, static_equilibrium  # noqa: E402
+from cvts_mbs.model import (_contact_compliance, build_model, contact_element, load_scenario,  # noqa: E402
+                            rail_pad_shapes, static_equilibrium)
 from cvts_mbs.solvers.frequency import RailReceptance, solve_frequency  # noqa: E402
 
 REPORT_HEADING = "## 8. 3D solid FE rail against the waveguide rail (issue #17)"
@@ -82,9 +83,8 @@ def residual(model):
     return float(model.rail.metadata["residual_flexibility"]["matrix_m_N"][0][0])
 
 
-def mesh_study(cache_dir, out):
+def mesh_study(cache_dir, out, reference):
     """The cases of `CASES`, each row written to ``out`` as it is done."""
-    _, reference = coupled("solid", cache_dir)
     rows = []
     for element, section, f_max in CASES:
         keys = {"track.fe3d_element_size_m": element, "track.fe3d_section_size_m": section,
@@ -99,6 +99,33 @@ def mesh_study(cache_dir, out):
         (out / "study.json").write_text(json.dumps({"mesh_study": rows}, indent=1))
         print(json.dumps(rows[-1]), flush=True)
     return rows
+
+
+#: Waveguide rails against the reference: (section size m, f_max Hz), the truncation and section mesh alone.
+WAVEGUIDE_CASES = ((0.016, 4000.0), (0.016, 7500.0), (0.016, 10000.0), (0.008, 4000.0), (0.008, 7500.0))
+#: Contact compliance added in `residual_sensitivity`, m/N (the FE strip's excess over the waveguide's at 10 kHz).
+EXTRA_COMPLIANCE_M_N = 1.7e-11
+
+
+def waveguide_truncation(cache_dir, reference):
+    """Largest band errors of the waveguide rail at `WAVEGUIDE_CASES` against the reference."""
+    return [dict(section_size_m=h, f_max_hz=f, **compare(reference, coupled("solid", cache_dir, **{
+        "track.rail_section_size_m": h, "track.rail_modes_f_max_hz": f})[1])) for h, f in WAVEGUIDE_CASES]
+
+
+def residual_sensitivity(cache_dir):
+    """P/r and rail acceleration of the full refined scenario (waveguide rail) with `EXTRA_COMPLIANCE_M_N` more
+    contact compliance: the largest band errors to 2 kHz."""
+    model = build_model(load_scenario("refined_300kmh"), cache_dir=cache_dir)
+    spectrum = model.scenario.irregularity_spectrum()
+    static_equilibrium(model)
+    reference = solve_frequency(model, FREQ_HZ, spectrum, friction=False).frf
+    compliance = _contact_compliance(model.rail, model.contact_positions_m) + EXTRA_COMPLIANCE_M_N
+    model.groups["contacts"].element = contact_element(model.scenario, np.repeat(compliance, 2))
+    model._static_state = model._frequency_substructures = None
+    static_equilibrium(model)
+    changed = solve_frequency(model, FREQ_HZ, spectrum, friction=False).frf
+    return {name: float(np.max(band_errors(FREQ_HZ, reference[name][:, 0], changed[name][:, 0]))) for name in OUTPUTS}
 
 
 def time_domain_check(cache_dir):
@@ -140,12 +167,21 @@ def table(rows):
     return "\n".join(lines)
 
 
-def report(rows, time_domain, refined_run):
-    """The REPORT section: method, the table, the time domain's check, the refined scenario's cost."""
+def report(summary):
+    """The REPORT section: method, the tables, findings, the time domain's check, the refined scenario's cost."""
+    rows, time_domain, refined_run = summary["mesh_study"], summary["time_domain"], summary["refined"]
+    same = {(r["element_size_m"], r["section_size_m"], r["f_max_hz"]): r["against_same_mesh"] for r in rows}
+    ratio = {(r["element_size_m"], r["section_size_m"], r["f_max_hz"]): r["residual_ratio"] for r in rows}
+    track_case, fine_case, top_case = (0.063, 0.016, 4000.0), (0.042, 0.016, 4000.0), (0.063, 0.016, 10000.0)
+    sensitivity = summary["residual_sensitivity"]
+    pr = [r["against_reference"]["wheel_rail_force"] for r in rows]
+    truncation = "; ".join(f"{w['section_size_m'] * 1e3:g} mm, {w['f_max_hz'] / 1e3:g} kHz: P/r "
+                           f"{100 * w['wheel_rail_force']:.1f} %, receptance {100 * w['receptance']:.1f} %"
+                           for w in summary["waveguide_truncation"])
     text = [REPORT_HEADING, "",
             "`validation/rail_models.py`. The refined scenario on a short track (8 bays of 0.63 m, 5.04 m, end dampers "
             "over the last bay) under a shortened car (wheelsets 0.6 m apart, bogie centres 2.2 m): the FE rail "
-            "(`rail_model = \"fe3d\"`: hex27 elements, pinned ends, full section, pads at the waveguide's stations, the "
+            "(`rail_model = \"fe3d\"`: hex27 elements, pinned ends, full section, axial orders up to 2 L / H, pads at the waveguide's stations, the "
             "contact residual flexibility of a strip H/2 x 40 mm, `cvts_mbs.modal.solid.track_rail_basis`) against the "
             "track file's waveguide rail (8 mm section, modes to 10 kHz) and against the waveguide rail at the FE "
             "rail's own section mesh and f_max (\"same mesh\": what is left is the FE's discretisation along x and "
@@ -154,6 +190,22 @@ def report(rows, time_domain, refined_run):
             "the residual flexibility (what the contact law sees); P/r and rail acceleration under wheelset 1. The "
             "rail length enters the cost only (both rails are pinned at the same ends; modes and DOFs grow with it).",
             "", table(rows), "",
+            f"Findings. (1) At the same section mesh and f_max the FE rail reproduces the waveguide rail: at 4 kHz "
+            f"receptance {100 * same[track_case]['receptance']:.2f} %, P/r {100 * same[track_case]['wheel_rail_force']:.1f} % "
+            f"(63 mm elements; 42 mm: {100 * same[fine_case]['wheel_rail_force']:.1f} %); with the waveguide's residual "
+            f"flexibility in the FE rail's contact law 0.3 % (tests/test_fe3d_rail.py): what is left is the definition "
+            f"of the contact residual. (2) P/r is sensitive to it: {EXTRA_COMPLIANCE_M_N:.1e} m/N more contact "
+            f"compliance (2 % of the Hertz compliance) changes P/r of the full refined scenario (waveguide rail) by "
+            f"{100 * sensitivity['wheel_rail_force']:.1f} % and the rail acceleration by "
+            f"{100 * sensitivity['rail_acc']:.1f} % (largest band to 2 kHz). The FE strip's residual is "
+            f"{ratio[track_case]:.2f} of the waveguide's at 4 kHz but {ratio[top_case]:.2f} at 10 kHz (the waveguide's "
+            f"falls to 0 at its near-field frequency c_s / H ~ 18 kHz, the strip's keeps the strip's own near field), "
+            f"and P/r differs by {100 * same[top_case]['wheel_rail_force']:.0f} % there. (3) Against the track's "
+            f"waveguide rail the FE cases differ by {100 * min(pr):.0f}-{100 * max(pr):.0f} % in P/r: the truncation at f_max <= 10 kHz with its static "
+            f"residual, not the FE, dominates on this short, resonant track (the waveguide rail alone: {truncation}). "
+            f"Agreement within 2 % with the track's solid rail needs modes to 10 kHz and a contact residual within "
+            f"~0.5e-11 m/N of the waveguide's; the 30 m FE rail to 10 kHz (~2400 modes of 1.6 M DOFs: 737 x 390 / 120) is out of reach "
+            f"on this machine.", "",
             "Time domain on the FE rail (63 mm elements, 16 mm section, 4 kHz): a multisine run against the frequency "
             "solver with the run's discrete symbols (6 periods of 0.2 s, lines 20 Hz - 1 kHz), largest errors: " +
             ", ".join(f"{name} {e['magnitude']:.1e} / {e['phase_deg']:.1e} deg" for name, e in time_domain.items()) +
@@ -165,7 +217,7 @@ def report(rows, time_domain, refined_run):
                  ", ".join(f"{f['family']}: {f['n_modes_kept']} modes, {f['solve_s']:.0f} s" for f in r["families"]) +
                  f"); the frequency solver's rail blocks: {r['n_blocks']}, the largest {r['largest_blocks']} modes "
                  f"(the pad coupling G joins every mode of a symmetry family: the FE modes' axial orders are mixed at "
-                 f"the eigen solver's tolerance, far above `COUPLING_TOLERANCE`); frequency solve of "
+                 f"the eigen solver's tolerance, far above `COUPLING_TOLERANCE`); frequency solve (2 shared cores, under load) of "
                  f"{r['n_frequencies']} frequencies with friction: {r['frequency_solve_s']:.0f} s.", ""]
     return "\n".join(text)
 
@@ -177,12 +229,15 @@ def main():
     parser.add_argument("--refined", action="store_true", help="also the refined scenario with the FE rail")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    rows = mesh_study(args.cache_dir, args.out)
-    summary = {"mesh_study": rows, "time_domain": time_domain_check(args.cache_dir),
+    _, reference = coupled("solid", args.cache_dir)
+    rows = mesh_study(args.cache_dir, args.out, reference)
+    summary = {"mesh_study": rows, "waveguide_truncation": waveguide_truncation(args.cache_dir, reference),
+               "residual_sensitivity": residual_sensitivity(args.cache_dir),
+               "time_domain": time_domain_check(args.cache_dir),
                "refined": refined(args.cache_dir) if args.refined else None}
     (args.out / "study.json").write_text(json.dumps(summary, indent=1))
     (args.out / "table.md").write_text(table(rows) + "\n")
-    section = report(rows, summary["time_domain"], summary["refined"])
+    section = report(summary)
     write_report_sections(Path(__file__).parent / "REPORT.md", section)
     print(section)
 
