@@ -11,9 +11,10 @@
        system, so only round-off, Newton tolerance and transients are left;
    and (a) again at half the step, to show how the discretisation error shrinks. First of all the default
    configuration (`ACCURATE`, on the default engine, the co-simulation): Newmark (Fox-Goodwin) with the
-   fourth-order BDF4 discretisation of the FD laws at the default step, against (a) and against (b) with
-   Newmark's symbols (the same discrete system); the FD schemes' symbols alone (exact time derivatives)
-   beside them.
+   fourth-order BDF4 discretisation of the FD laws at the model's default step (`default_step_s`), against
+   (a) and against (b) with Newmark's symbols (the same discrete system); then generalized-alpha + GL at that
+   step (where its step check allows it, else at its own default step) and at half of it; the FD schemes'
+   symbols alone (exact time derivatives) beside them.
 2. Random (linear): a long history under the German spectrum; Welch PSDs (Hann, 50 % overlap) against the
    pseudo-excitation PSDs, with the chi-square 95 % band of the Welch estimate; the fraction of frequency
    bins from 5 Hz to 3 kHz inside the band.
@@ -51,8 +52,9 @@ from cvts_mbs import plotting  # noqa: E402
 from cvts_mbs.crosscheck import (CHANNELS, SIGNIFICANT, frequency_frfs, frf_errors,  # noqa: E402
                                  linear_crosscheck, octave_band_ratios, random_crosscheck, run_label)
 from cvts_mbs.io import write_json  # noqa: E402
+from cvts_mbs.errors import InputError  # noqa: E402
 from cvts_mbs.simulation import Simulation  # noqa: E402
-from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, default_step_s  # noqa: E402
+from cvts_mbs.solvers.time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, check_step, default_step_s  # noqa: E402
 
 
 #: The default configuration of `cvts_mbs.solvers.time_domain.simulate`: (integrator, FD scheme), Newmark
@@ -163,10 +165,15 @@ def main(argv=None):
     started = time.perf_counter()
     model = Simulation(args.scenario, rail_model=args.rail, support=args.support).model
     args.step = args.step or default_step_s(model, ACCURATE[0])
+    try:                # generalized-alpha at the same step where its step check allows it, else at its own default
+        check_step(model, args.step, "generalized-alpha")
+        second_order = args.step
+    except InputError:
+        second_order = default_step_s(model, "generalized-alpha")
     summary = {"scenario": args.scenario, "rail": args.rail, "support": args.support, "step_s": args.step}
     tasks = [("linear", step, args.period, args.periods, integrator, scheme)
-             for step, integrator, scheme in ((args.step, *ACCURATE), (args.step, "generalized-alpha", "gl"),
-                                              (args.step / 2, "generalized-alpha", "gl"))]
+             for step, integrator, scheme in ((args.step, *ACCURATE), (second_order, "generalized-alpha", "gl"),
+                                              (second_order / 2, "generalized-alpha", "gl"))]
     if not args.skip_random:
         tasks += [("random", args.step, args.random_duration, False, "linear"),
                   ("random", args.step, args.random_duration, True, "nonlinear")]

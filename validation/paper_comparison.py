@@ -664,8 +664,10 @@ def report_markdown(summary, report_dir):
     return "\n".join(lines + crosscheck_section(CROSSCHECK_SUMMARY, report_dir))
 
 
-#: Output of validation/crosscheck.py that the report's last section reads.
+#: Output of validation/crosscheck.py that the report's last section reads (the short default model), and of its run
+#: on the refined model (``--rail solid --support surface --skip-random --out output/crosscheck_refined``).
 CROSSCHECK_SUMMARY = HERE / "output" / "crosscheck" / "crosscheck.json"
+CROSSCHECK_REFINED_SUMMARY = HERE / "output" / "crosscheck_refined" / "crosscheck.json"
 #: Names of the cross-check outputs in the report.
 CROSSCHECK_NAMES = {"wheel_rail_force": "wheel-rail force", "bogie_acc": "bogie acceleration",
                     "wheelset_acc": "wheelset acceleration", "rail_acc": "rail acceleration"}
@@ -697,6 +699,17 @@ def crosscheck_section(path, report_dir):
         return (f"up to {100 * errors[worst]['magnitude']:.3g} % ({CROSSCHECK_NAMES[worst]}) and "
                 f"{max(e['phase_deg'] for e in errors.values()):.3g} deg at h = {runs[0]['step_s']:g} s")
 
+    def refined_lines():   # the default on the refined model, at its own default step
+        if not CROSSCHECK_REFINED_SUMMARY.exists():
+            return []
+        default = json.loads(CROSSCHECK_REFINED_SUMMARY.read_text())["frf"]["runs"][0]
+        errors = default["errors_vs_frequency_solver"]
+        return [f"The refined model (solid rails, surface pads; the same script with `--rail solid --support surface`, "
+                f"[output]({os.path.relpath(CROSSCHECK_REFINED_SUMMARY.parent, report_dir)})), the default at its own "
+                f"step, {run_label(default)}: "
+                + ", ".join(f"{label} {cell(errors, name)}" for name, label in CROSSCHECK_NAMES.items())
+                + f"; target met by: {meeting(errors)}.", ""]
+
     def table(key):
         return (["| output | " + " | ".join(run_label(run) for run in runs) + " |", "|---" * (len(runs) + 1) + "|"]
                 + [f"| {name_label} | " + " | ".join(cell(run[key], name) for run in runs) + " |"
@@ -718,6 +731,7 @@ def crosscheck_section(path, report_dir):
         f"Target {100 * target_magnitude:g} % / {target_phase:g} deg to 2 kHz, met by: "
         + "; ".join(f"{run_label(run)}: {meeting(run['errors_vs_frequency_solver'])}" for run in runs) + ".",
         "",
+        *refined_lines(),
         "Against the frequency solver with the run's own discrete symbols (the FD scheme's symbol and the "
         "implicit integrator's steady-state symbols of velocity and acceleration, i.e. the same discrete system):",
         "",
