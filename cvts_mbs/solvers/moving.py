@@ -22,8 +22,10 @@ import scipy.sparse as sp
 from ..errors import InputError
 from ..model import contact_element
 
-#: Samples whose rows the contacts evaluate at once (one `ModalBasis.rows_at` call per chunk: its per-call work
-#: is most of its cost for four positions); (64, 4, n_r) rows are 2 MB for the refined rail's 1009 modes.
+#: Samples whose rows the contacts evaluate at once: one `ModalBasis.rows_at` call per chunk instead of one per
+#: step (its per-call overhead was ~40 % of a call for four positions on the refined rail; the rest is the sines),
+#: and one dense solve of the track's contact columns (`TrackSubstructure.contact_solutions`); (64, 4, n_r) rows
+#: are 2 MB for the refined rail's 1009 modes.
 SAMPLES_PER_CHUNK = 64
 
 

@@ -447,7 +447,10 @@ def contact_inputs(model, times_s, profile=None, defects=(), start_m=None, fade_
     at (a wheel defect: its wheel(s); a rail defect: every wheel on its rail(s)). Wheel j is at
     s0 + V t - x_j (x_j its lag behind wheelset 1; ``start_m`` s0 default the largest lag, so that every
     wheel starts at s >= 0); a wheel
-    defect sees the rolling distance V t. The profile fades in over ``fade_in_s`` (raised cosine in time,
+    defect sees the rolling distance V t. With moving contacts (`cvts_mbs.solvers.moving`) s is the rail
+    position shifted by s0 - x_00 (wheel j at x_j0 + V t on the rail, x_00 - x_j0 its lag): the same table, now
+    the profile and the rail defects at the points of the rail the wheels pass. The profile fades in over
+    ``fade_in_s`` (raised cosine in time,
     the same for every wheel), so that it starts from the static state without a step; discard that
     time in spectral analyses.
     """

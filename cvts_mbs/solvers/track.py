@@ -16,8 +16,9 @@ of pads for point support).
 
 RK4: each stage state is the committed one advanced along the previous stage's rates; its rates are the
 equation above with the loads g of the stage (`cvts_mbs.solvers.kernels.track_stage`, `track_rates`).
-These stages need no compliance of R, so the contact rows could be re-evaluated each step (moving
-contacts) without refactorising anything; the generalized-alpha path would need H anew.
+These stages need no compliance of R: moving contacts (`cvts_mbs.solvers.moving`) only replace the contact
+rows per stage; the one-step path below also needs their columns of the load response and of H anew
+(`contact_solutions`, `place_contacts`).
 
 Generalized-alpha makes the step linear in the new accelerations with the iteration matrix
 ``M_eff = I + h gamma r C + h^2 beta r K`` (under Newmark the modal damping's part h (gamma - 3 kappa) 2 zeta Omega,
