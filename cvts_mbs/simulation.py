@@ -125,16 +125,18 @@ class Simulation:
         metadata holds the options).
         """
         from .excitation.defects import load_defects
-        from .solvers.time_domain import simulate
+        from .solvers.time_domain import profile_origin_m, simulate
 
         scenario = self.scenario
         options = simulation_options(scenario, duration_s, step_s, seed, record_every, irregularity,
                                      newton_tolerances, integrator, fd_scheme, engine)
-        loaded = load_defects(scenario.defects, self.spec.vehicle.wheelset.geometry.wheel_radius_m, names=defects,
-                              source=f"{Path(scenario.source_file).name}: ")
+        radius, source = self.spec.vehicle.wheelset.geometry.wheel_radius_m, f"{Path(scenario.source_file).name}: "
+        load_defects(scenario.defects, radius, names=defects, source=source)      # the names, before the model
+        model = self.model
+        loaded = load_defects(scenario.defects, radius, names=defects, source=source,
+                              rail_origin_m=profile_origin_m(model))
         names = [d["name"] for d in scenario.defects] if defects is None else list(defects)
         chosen = [d for d in scenario.defects if d["name"] in names]
-        model = self.model
         profile = random_profile(model, options["duration_s"], options["seed"]) if options["irregularity"] else None
         metadata = self.metadata() | {"irregularity": options["irregularity"],
                                       "seed": options["seed"] if options["irregularity"] else None, "defects": chosen}

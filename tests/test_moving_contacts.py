@@ -1,7 +1,7 @@
 """Moving contacts (the wheels run along the rail): the track's moved one-step solve against its numpy solve,
 the co-simulation against the monolithic engine, the limit V -> 0 against the stationary contacts, the rail's
 deflection at 1 m/s against the exact static influence of the rail on its pads, the support-passing line at
-300 km/h, and the input errors."""
+300 km/h, a rail defect at a rail position, and the input errors."""
 
 import dataclasses
 
@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from cvts_mbs.errors import InputError
+from cvts_mbs.excitation.defects import load_defects
 from cvts_mbs.model import build_model, load_scenario, rail_weight_per_pad_N, static_equilibrium
 from cvts_mbs.simulation import random_profile
 from cvts_mbs.solvers.moving import MovingContacts
-from cvts_mbs.solvers.time_domain import simulate
+from cvts_mbs.solvers.time_domain import profile_origin_m, simulate
 from cvts_mbs.solvers.track import TrackSubstructure
 from cvts_mbs.spec import load_spec
 from cvts_mbs.track.dynamic_stiffness import PeriodicRail, TimoshenkoBeam
@@ -231,3 +232,26 @@ def test_the_scenario_key_and_the_command_line_select_the_moving_contacts(tmp_pa
     assert result.metadata["contacts"] == "moving" and result.metadata["spec"]["running"]["contacts"] == "moving"
     model = build_model(load_scenario(str(scenario), **{"running.contacts": "moving"}), cache_dir=tmp_path / "cache")
     assert simulate(model, 4e-4, 4e-5, progress=False).metadata["contacts"] == "moving"
+
+
+def test_a_rail_defect_at_a_rail_position_meets_each_moving_wheel_there(beam_point):
+    """A dipped joint placed by ``position_m`` 0.5 m ahead of wheelset 2 on the rail (1.9 m behind wheelset 1): its
+    table is that of the profile coordinate s = position_m - `profile_origin_m` (``start_m``), and with moving
+    contacts wheelset 2's input starts when it reaches the position (the first nonzero sample one step after
+    (position - x_10) / V = 6 ms, where the dip begins at zero depth), while wheelset 1, past it, never sees it."""
+    model = beam_point
+    position = float(model.contact_positions_m[1]) + 0.5
+    table = {"name": "joint", "type": "dipped_joint", "position_m": position, "length_m": 0.2, "depth_m": 1e-3}
+    (joint, contacts), = load_defects([table], 0.46, rail_origin_m=profile_origin_m(model))
+    assert joint.start_m == pytest.approx(position - float(model.contact_positions_m[-1]), abs=1e-12)
+    run = simulate(model, 0.012, STEP, defects=[(joint, contacts)], progress=False, contacts="moving", friction=False)
+    assert run.status == "completed"
+    assert not np.any(run.irregularity[:, :2])
+    arrival = (position - model.contact_positions_m[1]) / model.scenario.speed_m_s
+    first = run.time_s[np.flatnonzero(run.irregularity[:, 2])[0]]
+    assert 0 < first - arrival <= STEP * (1 + 1e-6)
+    assert run.irregularity[:, 2].min() < -0.5e-3
+    with pytest.raises(InputError, match=r"^defects\[0\] \(joint\)\.position_m: give either start_m"):
+        load_defects([{**table, "start_m": 1.0}], 0.46)
+    with pytest.raises(InputError, match=r"position_m: unknown key"):
+        load_defects([{"name": "flat", "type": "wheel_flat", "wheelset": 1, "length_m": 0.05, "position_m": 1.0}], 0.46)

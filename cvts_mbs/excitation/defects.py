@@ -11,7 +11,9 @@ vertical geometry (m; negative = a dip, material missing) as a function of
 
 A wheel dip and a rail dip of the same depth relieve the contact alike, so the irregularity at a
 contact is the sum of the rail and the wheel profiles there. Rail defects are zero outside
-[start_m, start_m + length]; ``start_m`` places a wheel defect on the tread.
+[start_m, start_m + length]; ``start_m`` places a wheel defect on the tread. A scenario may place a rail
+defect by its rail position instead (``position_m``, `load_defects`): where it lies on the model's rail, which
+moving contacts run over.
 
 The wheel-flat profiles are the radial deviation of the tread from its circle, the usual equivalent
 irregularity; they are not the path of the wheel centre of a rigid wheel pivoting on the flat's
@@ -230,17 +232,23 @@ def _defect_parameters(cls):
     return names + ["total_angle_rad"] if cls is DippedJoint else names
 
 
-def _load_defect(table, wheel_radius_m, prefix):
-    """(defect, contacts) of one ``[[defects]]`` table; ``prefix`` names it in messages."""
+def _load_defect(table, wheel_radius_m, prefix, rail_origin_m=0.0):
+    """(defect, contacts) of one ``[[defects]]`` table; ``prefix`` names it in messages; a rail defect's
+    ``position_m`` becomes its ``start_m`` = position_m - ``rail_origin_m``."""
     kind = checks.choice(f"{prefix}type", table.get("type"), tuple(DEFECT_TYPES))
     cls = DEFECT_TYPES[kind]
     parameters = _defect_parameters(cls)
     wheel = cls.acts_on == "wheel"
-    known = list(_COMMON_KEYS) + parameters + (list(_WHEEL_KEYS) if wheel else ["side"])
+    known = list(_COMMON_KEYS) + parameters + (list(_WHEEL_KEYS) if wheel else ["side", "position_m"])
     for key in table:
         if key not in known:
             raise _unknown_key(prefix, key, known)
     values = {key: table[key] for key in parameters if key in table}
+    if "position_m" in table:
+        if "start_m" in table:
+            raise InputError(f"{prefix}position_m: give either start_m (profile coordinate) or position_m (rail "
+                             f"position), not both")
+        values["start_m"] = _scalar(checks.as_finite_array, "position_m", table["position_m"]) - rail_origin_m
     by_angle = cls is DippedJoint and "total_angle_rad" in values
     if by_angle and "depth_m" in values:
         raise InputError(f"{prefix}total_angle_rad: give either depth_m or total_angle_rad, not both")
@@ -267,7 +275,7 @@ def _load_defect(table, wheel_radius_m, prefix):
     return defect, tuple(2 * (int(wheelset) - 1) + s for s in WHEEL_SIDES[side])
 
 
-def load_defects(tables, wheel_radius_m, names=None, *, source=""):
+def load_defects(tables, wheel_radius_m, names=None, *, source="", rail_origin_m=0.0):
     """Defects of a scenario's ``[[defects]]`` tables as (defect, contact indices) pairs for
     `cvts_mbs.solvers.time_domain.simulate`.
 
@@ -278,13 +286,18 @@ def load_defects(tables, wheel_radius_m, names=None, *, source=""):
         "wheel_flat" is a `FreshWheelFlat`), the defect's parameters under their field names in SI
         units (a `DippedJoint` takes ``depth_m`` or ``total_angle_rad``), for wheel defects
         ``wheelset`` (1 .. 4 from the front) and ``side`` ("right", "left" or "both"; default
-        "right"), for rail defects ``side``, the rail it lies on (default "both").
+        "right"), for rail defects ``side``, the rail it lies on (default "both"), and either ``start_m`` (the
+        profile coordinate s of `cvts_mbs.solvers.time_domain.contact_inputs`) or ``position_m`` (the position on
+        the model's rail, m: the start there).
     wheel_radius_m : float
         Nominal wheel radius of the vehicle (m), the radius of the wheel defects.
     names : sequence of str, optional
         The defects to take, by name; default all.
     source : str
         Prefix of the error messages (the scenario file).
+    rail_origin_m : float
+        The rail position (m) of the profile coordinate s = 0 (`cvts_mbs.solvers.time_domain.profile_origin_m`)
+        for the defects placed by ``position_m``.
 
     Returns
     -------
@@ -303,7 +316,7 @@ def load_defects(tables, wheel_radius_m, names=None, *, source=""):
             raise InputError(f"{prefix}name: required, a non-empty string (got {name!r})")
         if name in loaded:
             raise InputError(f"{prefix}name: {name!r} is used twice; defect names must be unique")
-        loaded[name] = _load_defect(table, wheel_radius_m, f"{source}defects[{i}] ({name}).")
+        loaded[name] = _load_defect(table, wheel_radius_m, f"{source}defects[{i}] ({name}).", rail_origin_m)
         order.append(name)
     if names is None:
         return [loaded[name] for name in order]

@@ -476,6 +476,13 @@ def contact_inputs(model, times_s, profile=None, defects=(), start_m=None, fade_
     return out.T
 
 
+def profile_origin_m(model):
+    """The rail position (m) of the profile coordinate s = 0 of `contact_inputs` (its default start): the leading
+    wheel's position x_00 on the rail less s0, the largest wheel lag, i.e. the last wheelset's start (wheel j reads
+    s = x - x_00 + s0 at the rail position x it is at, moving contacts)."""
+    return float(model.contact_positions_m[0] - np.max(model.wheel_lags_m))
+
+
 def contact_input_table(model, step_s, n_steps, integrator, profile=None, defects=(), fade_in_s=FADE_IN_S):
     """The contact input of a run by the scenario's contact model (``contact.model``), m: a table (n_rows, 8)
     at t = (k - lead) h_in (h_in = h / `INPUT_SAMPLES_PER_STEP`, the samples of `input_times`), and ``lead``.
