@@ -33,10 +33,18 @@ joints"; Nielsen & Johansson 2000, Proc IMechE F 214:79, "Out-of-round railway w
 survey"). `LITERATURE` lists them without values: none is asserted; fill in a value with its page once
 checked against the paper.
 
-    python validation/impacts.py [--rail beam|solid] [--support point|surface] [--integrator generalized-alpha|rk4]
-        [--fd-scheme gl|bdf2] [--out validation/output/impacts]
+Impact position within a bay (``--bay-sweep``, moving contacts: the wheels run over the discrete pads):
+each defect is placed so that wheelset 1 meets it over a pad, at a quarter of the bay and at mid-span
+(`BAY_FRACTIONS`; the flat by its start on the tread, shifted by where the base run's peak fell behind its
+start; the joint by its centre, ``position_m``), and P1 and P2 are reported against the wheel's measured
+position in the bay at the peak (`bay_sweep`; friction on, smooth rails, each run as long as the rail's
+length allows).
 
-Writes ``impacts.json``, ``impacts_table.md``, per scenario ``<name>.h5`` and PNGs in ``<name>/``.
+    python validation/impacts.py [--rail beam|solid] [--support point|surface] [--integrator generalized-alpha|rk4]
+        [--fd-scheme gl|bdf2] [--bay-sweep] [--out validation/output/impacts]
+
+Writes ``impacts.json``, ``impacts_table.md``, per scenario ``<name>.h5`` and PNGs in ``<name>/``; with
+``--bay-sweep`` also ``bay_sweep.json``, ``bay_sweep_table.md`` and section 10 of validation/REPORT.md.
 Runtime: ~1 min with the beam rail and point support (2 x 5000 steps at ~3-4 ms; bases cached).
 """
 
@@ -49,13 +57,22 @@ from scipy import signal
 
 from cvts_mbs import plotting
 from cvts_mbs.excitation.defects import load_defects
-from cvts_mbs.io import write_json
+from cvts_mbs.io import write_json, write_report_sections
 from cvts_mbs.modal.rails import load_rail
-from cvts_mbs.simulation import FD_SCHEME_CHOICES, INTEGRATOR_CHOICES, Simulation, time_summary
+from cvts_mbs.simulation import FD_SCHEME_CHOICES, INTEGRATOR_CHOICES, Simulation, simulation_options, time_summary
+from cvts_mbs.solvers.time_domain import profile_origin_m, simulate
 
 SCENARIOS = ("wheel_flat_100kmh", "dipped_joint_200kmh")
 #: Low-pass cut-off separating P2 (the ~60 Hz wheel-on-track bounce) from P1 (~0.5-1 kHz), Hz.
 P2_LOWPASS_HZ = 200.0
+REPORT = Path(__file__).parent / "REPORT.md"
+#: Impact positions of the bay sweep, fractions of the pad spacing past a pad (0: over a pad, 0.5: mid-span).
+BAY_FRACTIONS = (0.0, 0.25, 0.5)
+#: Rail distance (m) ahead of wheelset 1's start before which the bay sweep's impacts lie no closer: the
+#: flat's first landing and the joint's entry ramp (half its length) must lie ahead of the start.
+SWEEP_MARGIN_M = {"wheel_flat_100kmh": 0.35, "dipped_joint_200kmh": 0.55}
+#: Travel after the impact that the sweep's runs cover, m (the P2 bounce at ~60 Hz: its peak ~4 ms on).
+SWEEP_AFTER_M = {"wheel_flat_100kmh": 0.5, "dipped_joint_200kmh": 0.35}
 #: Sources for the comparison; values not retrieved (see the module notes).
 LITERATURE = {
     "wheel_flat_100kmh": [
@@ -150,12 +167,92 @@ def dip_check(scenario, model, result, summary):
             "p2_linear_three_kinks_N": float(np.max(linear[after])), "joint_time_s": kinks[1][0]}, linear
 
 
+def p1_p2(result):
+    """P1, P2 (N) of wheelset 1 right and the times (s) of their peaks (`run_scenario`'s filter)."""
+    force = result.force["wheel_rail"][:, 0]
+    sos = signal.butter(4, P2_LOWPASS_HZ, fs=1 / np.median(np.diff(result.time_s)), output="sos")
+    low = signal.sosfiltfilt(sos, force)
+    return float(np.max(force)), float(np.max(low)), float(result.time_s[np.argmax(force)]), \
+        float(result.time_s[np.argmax(low)])
+
+
+def bay_sweep(name, args):
+    """P1 and P2 of wheelset 1 with moving contacts against where in the bay it meets the defect (module
+    notes): one run per `BAY_FRACTIONS` position and a base run (the defect as the scenario places it on the
+    tread or the rail, at ``SWEEP_MARGIN_M`` ahead of the start) that fixes the flat's peak behind its start."""
+    sim = Simulation(name, cache_dir=args.cache_dir, rail_model=args.rail, support=args.support)
+    scenario, model = sim.scenario, sim.model
+    options = simulation_options(scenario, integrator=args.integrator, fd_scheme=args.fd_scheme)
+    (table,) = scenario.defects
+    radius = sim.spec.vehicle.wheelset.geometry.wheel_radius_m
+    track, speed = scenario.track, scenario.speed_m_s
+    start = float(model.contact_positions_m[0])
+    origin = profile_origin_m(model)
+    flat = table["type"] == "wheel_flat"
+
+    def run(target_m):
+        """The run with the impact (flat: its start on the tread; joint: its centre) at rail position target_m."""
+        placed = ({**table, "start_m": target_m - start} if flat else
+                  {key: value for key, value in table.items() if key != "start_m"} | {
+                      "position_m": target_m - table["length_m"] / 2})
+        defects = load_defects([placed], radius, rail_origin_m=origin)
+        duration = (target_m - start + SWEEP_AFTER_M[name]) / speed
+        result = simulate(model, duration, options["step_s"], defects=defects, progress=False, contacts="moving",
+                          integrator=options["integrator"], scheme=options["fd_scheme"])
+        if result.status != "completed":
+            raise RuntimeError(f"{name} at {target_m:g} m: {result.status}")
+        return result
+
+    base = run(start + SWEEP_MARGIN_M[name])
+    lag = (start + speed * p1_p2(base)[2]) - (start + SWEEP_MARGIN_M[name]) if flat else 0.0
+    first_pad = track.pad_positions_m[np.searchsorted(track.pad_positions_m, start + SWEEP_MARGIN_M[name] + lag)]
+    rows = []
+    for fraction in BAY_FRACTIONS:
+        result = run(first_pad + fraction * track.pad_spacing_m - lag)
+        p1, p2, t1, t2 = p1_p2(result)
+        bay = float(np.mod(start + speed * t1 - track.pad_positions_m[0] + track.pad_spacing_m / 2,
+                           track.pad_spacing_m) - track.pad_spacing_m / 2)
+        rows.append({"bay_fraction": fraction, "p1_N": p1, "p2_N": p2, "p1_position_past_pad_m": bay,
+                     "p1_time_s": t1, "p2_time_s": t2, "wall_s_per_step": result.metadata["wall_s_per_step"]})
+        print(f"{name}: {fraction:.2f} of the bay (peak {bay * 1e3:+.0f} mm past a pad): P1 {p1 / 1e3:.1f} kN, "
+              f"P2 {p2 / 1e3:.1f} kN", flush=True)
+    return {"flat_peak_behind_start_m": lag, "positions": rows}
+
+
+def bay_sweep_section(args, sweep, table):
+    """REPORT section 10: the bay sweep's table and what it shows."""
+    flat = [row["p1_N"] for row in sweep["wheel_flat_100kmh"]["positions"]]
+    rows = sweep["dipped_joint_200kmh"]["positions"]
+    joint = [row["p2_N"] for row in rows]
+    spacing = Simulation("dipped_joint_200kmh").scenario.track.pad_spacing_m
+    behind = [np.mod(row["p1_position_past_pad_m"] - row["bay_fraction"] * spacing, spacing) for row in rows]
+    return "\n".join([
+        "## 10. Impact position within a bay (issue #18)", "",
+        f"`validation/impacts.py --bay-sweep` (output/impacts/bay_sweep_table.md; {args.rail} rail, {args.support} "
+        "support, the scenarios' steps and integrators, friction on, smooth rails). Moving contacts: the wheels run "
+        "over the discrete pads (`[running] contacts = \"moving\"`), and each defect is placed so that wheelset 1 "
+        "meets it over a pad, at a quarter of the bay and at mid-span: the 50 mm flat by its start on the tread "
+        f"(shifted by where the base run's peak fell behind it, "
+        f"{sweep['wheel_flat_100kmh']['flat_peak_behind_start_m'] * 1e3:.0f} mm), the dipped joint by its centre "
+        "(`[[defects]] position_m`). The third column is where wheelset 1 was at the peak force, from the nearest "
+        "pad.", "", *table, "",
+        f"The flat's impact P1 falls from {flat[0] / 1e3:.1f} kN over a pad to {flat[-1] / 1e3:.1f} kN at mid-span "
+        f"({100 * (flat[-1] / flat[0] - 1):+.1f} %): the rail is stiffest over a pad. The joint's P2 (the 60 Hz "
+        f"bounce after the joint, a response of the wheel on several bays) changes by "
+        f"{100 * (max(joint) / min(joint) - 1):.1f} % across the bay, its P1 by "
+        f"{100 * (max(r['p1_N'] for r in rows) / min(r['p1_N'] for r in rows) - 1):.1f} %; P1 peaks "
+        f"{min(behind) * 1e3:.0f}-{max(behind) * 1e3:.0f} mm past the joint wherever it lies.",
+    ])
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rail", choices=("beam", "solid"), default="beam")
     parser.add_argument("--support", choices=("point", "surface"), default="point")
     parser.add_argument("--integrator", choices=INTEGRATOR_CHOICES, help="default: the scenario's, else the package's")
     parser.add_argument("--fd-scheme", choices=FD_SCHEME_CHOICES, help="default: the scenario's, else the package's")
+    parser.add_argument("--bay-sweep", action="store_true", help="also the impact position within a bay (moving "
+                        "contacts)")
     parser.add_argument("--cache-dir")
     parser.add_argument("--out", default=str(Path(__file__).parent / "output" / "impacts"))
     args = parser.parse_args()
@@ -184,6 +281,16 @@ def main():
                      f"| {source} |")
     (out / "impacts_table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    if args.bay_sweep:
+        sweep = {name: bay_sweep(name, args) for name in SCENARIOS}
+        write_json(out / "bay_sweep.json", {"rail_model": args.rail, "support": args.support, **sweep})
+        table = ["| scenario | impact position | peak, mm past a pad | P1 (kN) | P2 (kN) |", "|---|---|---|---|---|"]
+        table += [f"| {name} | {row['bay_fraction']:g} of the bay | {row['p1_position_past_pad_m'] * 1e3:+.0f} | "
+                  f"{row['p1_N'] / 1e3:.1f} | {row['p2_N'] / 1e3:.1f} |" for name in SCENARIOS
+                  for row in sweep[name]["positions"]]
+        (out / "bay_sweep_table.md").write_text("\n".join(table) + "\n")
+        print("\n".join(table))
+        write_report_sections(REPORT, bay_sweep_section(args, sweep, table))
     print(f"wall time {report['wall_time_s']:.0f} s")
 
 
