@@ -134,9 +134,10 @@ class MovingContacts:
 
     def section_rows(self, t, point):
         """The row (n_r,) of a section point of the rail under wheelset 1 at time t (the recorded section
-        points), m/sqrt(kg); on the sample grid evaluated for the chunk at once. A beam rail's section is rigid:
-        every point's vertical row is the running surface's (`ModalBasis.rows_at`)."""
-        if self.rail.metadata["rail_line"]["kind"] == "beam":
+        points), m/sqrt(kg); on the sample grid evaluated for the chunk at once. The railhead is the running
+        surface, and a beam rail's section is rigid (every point's vertical row is the running surface's,
+        `ModalBasis.rows_at`): those are the contact's row."""
+        if point == "railhead" or self.rail.metadata["rail_line"]["kind"] == "beam":
             return self.at(t)[0][0]
         sample = self._sample(t)
         if sample is None:
