@@ -44,7 +44,7 @@ length allows).
         [--fd-scheme gl|bdf2] [--bay-sweep] [--out validation/output/impacts]
 
 Writes ``impacts.json``, ``impacts_table.md``, per scenario ``<name>.h5`` and PNGs in ``<name>/``; with
-``--bay-sweep`` also ``bay_sweep.json``, ``bay_sweep_table.md`` and section 10 of validation/REPORT.md.
+``--bay-sweep`` also ``bay_sweep.json``, ``bay_sweep_table.md`` and section 11 of validation/REPORT.md.
 Runtime: ~1 min with the beam rail and point support (2 x 5000 steps at ~3-4 ms; bases cached).
 """
 
@@ -220,14 +220,14 @@ def bay_sweep(name, args):
 
 
 def bay_sweep_section(args, sweep, table):
-    """REPORT section 10: the bay sweep's table and what it shows."""
+    """REPORT section 11: the bay sweep's table and what it shows."""
     flat = [row["p1_N"] for row in sweep["wheel_flat_100kmh"]["positions"]]
     rows = sweep["dipped_joint_200kmh"]["positions"]
     joint = [row["p2_N"] for row in rows]
     spacing = Simulation("dipped_joint_200kmh").scenario.track.pad_spacing_m
     behind = [np.mod(row["p1_position_past_pad_m"] - row["bay_fraction"] * spacing, spacing) for row in rows]
     return "\n".join([
-        "## 10. Impact position within a bay (issue #18)", "",
+        "## 11. Impact position within a bay (issue #18)", "",
         f"`validation/impacts.py --bay-sweep` (output/impacts/bay_sweep_table.md; {args.rail} rail, {args.support} "
         "support, the scenarios' steps and integrators, friction on, smooth rails). Moving contacts: the wheels run "
         "over the discrete pads (`[running] contacts = \"moving\"`), and each defect is placed so that wheelset 1 "
