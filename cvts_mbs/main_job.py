@@ -69,15 +69,15 @@ OUTPUTS = {"wheel_rail_force": ("wheel-rail force", "N"), "bogie_acc": ("bogie a
 
 
 def register(subparsers):
+    from .solvers.cli import add_model_arguments
+
     parser = subparsers.add_parser("run", help="the main job: modes, frequency domain, time domain, cross-checks",
                                    description=__doc__.splitlines()[0])
     parser.add_argument("scenario", nargs="?",
                         help=f"scenario file (models/scenarios/<name>.toml or a path); default: a short "
                              f"{DEFAULT_SCENARIO} job ({DEFAULT_RAIL} rail, {DEFAULT_SUPPORT} support)")
     parser.add_argument("--out", type=Path, help="output folder (default out/<scenario name>, out/default)")
-    parser.add_argument("--rail", choices=("solid", "beam"), help="rail model (default: scenario)")
-    parser.add_argument("--wheelset", choices=("elastic", "rigid"), help="wheelset model (default: scenario)")
-    parser.add_argument("--support", choices=("surface", "point"), help="railpad support (default: scenario)")
+    add_model_arguments(parser)
     parser.add_argument("--duration", type=float, metavar="S",
                         help="time-domain run, simulated s (default: [simulation] duration_s, else "
                              f"{FULL.duration_s:g}; {SHORT.duration_s:g} for the short default)")

@@ -51,6 +51,8 @@ def no_model_building(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("a model was built before the input was checked")
 
+    # simulation's own reference first: importing it with model.build_model patched would bind the refusal for good
+    monkeypatch.setattr("cvts_mbs.simulation.build_model", refuse)
     monkeypatch.setattr("cvts_mbs.model.build_model", refuse)
 
 

@@ -6,16 +6,14 @@ import time
 
 from ..errors import SolverError
 from ..simulation import DEFAULT_SEED, FD_SCHEME_CHOICES, INTEGRATOR_CHOICES
-from ..spec import CONTACT_MODELS, CONTACT_MOTIONS, ENGINES
+from ..spec import CONTACT_MODELS, CONTACT_MOTIONS, ENGINES, RAIL_MODELS, SUPPORTS, WHEELSET_MODELS
 from .time_domain import DEFAULT_FD_SCHEME, DEFAULT_INTEGRATOR, NEWTON_TOLERANCES
 
 
 def register(subparsers):
     parser = subparsers.add_parser("frequency", help="frequency-domain steady state and PSDs (paper §2.3)")
     parser.add_argument("scenario", help="scenario file (models/scenarios/<name>.toml or a path)")
-    parser.add_argument("--rail", choices=("solid", "beam"), help="rail model (default: scenario)")
-    parser.add_argument("--wheelset", choices=("elastic", "rigid"), help="wheelset model (default: scenario)")
-    parser.add_argument("--support", choices=("surface", "point"), help="railpad support (default: scenario)")
+    add_model_arguments(parser)
     parser.add_argument("--no-friction", action="store_true", help="leave out the Berg friction")
     add_contact_arguments(parser)
     parser.add_argument("--cache-dir", help="modal basis cache directory")
@@ -24,6 +22,13 @@ def register(subparsers):
     parser.add_argument("--plot", dest="plot_dir", help="folder for PNG figures")
     parser.set_defaults(func=run_command)
     register_simulate(subparsers)
+
+
+def add_model_arguments(parser):
+    """``--rail``, ``--wheelset``, ``--support``: the scenario's model options (`cvts_mbs.spec.OPTION_KEYS`)."""
+    parser.add_argument("--rail", choices=RAIL_MODELS, help="rail model (default: scenario)")
+    parser.add_argument("--wheelset", choices=WHEELSET_MODELS, help="wheelset model (default: scenario)")
+    parser.add_argument("--support", choices=SUPPORTS, help="railpad support (default: scenario)")
 
 
 def add_contact_arguments(parser):
@@ -74,9 +79,7 @@ def register_simulate(subparsers):
     parser.add_argument("--duration", type=float, help="simulated time, s (default: [simulation] duration_s)")
     parser.add_argument("--dt", type=float, help="time step, s (default: [simulation] step_s, else the model's largest "
                         "step of 1/30000, 1/40000, ... s that is stable and resolves its band: default_step_s)")
-    parser.add_argument("--rail", choices=("solid", "beam"), help="rail model (default: scenario)")
-    parser.add_argument("--wheelset", choices=("elastic", "rigid"), help="wheelset model (default: scenario)")
-    parser.add_argument("--support", choices=("surface", "point"), help="railpad support (default: scenario)")
+    add_model_arguments(parser)
     parser.add_argument("--defect", dest="defects", action="extend", nargs="+", metavar="NAME",
                         help="the scenario's [[defects]] to apply, by name (default: all)")
     parser.add_argument("--seed", type=int, help=f"seed of the random profile (default: scenario, else {DEFAULT_SEED})")
