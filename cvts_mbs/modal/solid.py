@@ -54,7 +54,7 @@ from .classify import classify_modes
 from .rails import load_rail
 
 ENDS = ("fixed", "pinned", "free")
-SUPPORTS = ("surface", "point")
+SUPPORTS = ("surface", "point", "patch")
 #: Shift of the shift-invert eigen solution, as a frequency: sigma = -(2 pi f)^2 keeps K - sigma M
 #: positive definite (also for free ends) while the lowest modes stay nearest to it.
 SHIFT_HZ = 10.0
@@ -679,7 +679,7 @@ def _solve_families(build, families, n_modes, f_max_hz, factorisation, loads=Non
 def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=0.03, section_size_m=0.008,
                      n_modes=None, f_max_hz=None, half=False, pad_positions_m=None, pad_length_m=0.15,
                      support="surface", rail=None, factorisation="auto", load_patches=None, output_positions_m=None,
-                     pad_stations=None, contact_points=None, consistent_patches=False):
+                     pad_stations=None, contact_points=None, consistent_patches=False, pad_patch_m=None):
     """Modal basis of the solid rail (paper §2.2.2, Eq. 18-25; the modes of Fig. 4).
 
     Parameters
@@ -692,10 +692,15 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
         Railpad centres along the rail, m (0 <= x <= length_m); node sets ``pad_0``, ``pad_1``, ...
     pad_length_m : float
         Railpad length along the rail (surface support), m.
-    support : {"surface", "point"}
+    support : {"surface", "point", "patch"}
         Surface: all foot-bottom nodes with |x - x_k| <= pad_length_m / 2 (paper Eq. 31-32), or with
         ``pad_stations`` the foot-bottom line at stations; point: the foot-bottom centre node nearest
-        to x_k (at x_k itself with ``pad_stations``).
+        to x_k (at x_k itself with ``pad_stations``); patch: one point per pad, the pressure-weighted
+        mean vertical displacement of a ``pad_patch_m`` rectangle of the foot bottom centred on x_k
+        (`foot_patch_weights`), on which the pad acts as one spring (a uniform pressure on the patch).
+    pad_patch_m : (length_m, width_m), optional
+        Size of the patch of support "patch" along the rail (at most ``pad_length_m``) and across (at most
+        the foot width), m; required for it and only for it.
     factorisation : {"auto", "pardiso", "superlu"}
     output_positions_m : sequence of float, optional
         Further positions along the rail, m, at which the five section points are stored (added to
@@ -735,7 +740,7 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
         mirrored onto y < 0 (and x > L/2) and normalised over the full rail. ``half=True`` keeps the
         y-symmetric family only. Metadata: ``mode_symmetry`` (about y = 0), ``families`` (per
         family: free DOFs, modes, seconds), ``pad_layout`` (with ``pad_stations``: station offsets and
-        the pad points' shares ``node_weights``; else None) and ``load_patches`` (per patch: centre,
+        the pad points' shares ``node_weights``; else None), ``pad_patch_m`` and ``load_patches`` (per patch: centre,
         size, weights, ``residual_flexibility_m_per_N``).
     """
     if n_modes is not None:
@@ -769,6 +774,7 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
                              f"[0, {length_m:g}] m")
 
     section = profiles.section_mesh(profile, section_size_m, half=True)
+    pad_patch_m = _check_pad_patch(pad_patch_m, support, section, pads, length_m, pad_length_m)
     rail_data, density = _material(profile, rail, section)
     n_elements = max(1, int(round(length_m / element_size_m)))
     dx = length_m / n_elements
@@ -780,7 +786,8 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
         raise InputError(f"n_modes: must be below the number of DOFs {n_dof}, got {n_modes}")
     layer_x = np.arange(n_layers) * dx / 2
     stored, interpolation, node_sets, patch_weights, pad_layout = _stored_nodes(
-        section, layer_x, pads, pad_length_m, support, patches, outputs, pad_stations, contacts, consistent_patches)
+        section, layer_x, pads, pad_length_m, support, patches, outputs, pad_stations, contacts, consistent_patches,
+        pad_patch_m)
     layer, sec, mirrored_y = stored.T
     mirrored_x = split_x & (layer >= n_sub_layers)
     sub_layer = np.where(mirrored_x, n_layers - 1 - layer, layer)
@@ -861,6 +868,8 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
                   pad_length_m=pad_length_m, support=support, load_patches=patches, model="solid hex27 v2",
                   output_positions_m=outputs.tolist(), pad_stations=pad_stations, contact_points=contacts,
                   consistent_patches=bool(consistent_patches))
+    if pad_patch_m is not None:
+        inputs["pad_patch_m"] = list(pad_patch_m)
     metadata = dict(body="rail", model="solid", profile=str(profile), length_m=length_m, ends=ends,
                     element_size_m=float(dx), section_size_m=float(section_size_m),
                     element_type="hex27 (triquadratic Lagrange), section QUAD_9", n_dof=int(n_dof),
@@ -869,6 +878,7 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
                     material=dict(youngs_modulus_Pa=rail_data.youngs_modulus_Pa, poisson_ratio=rail_data.poisson_ratio,
                                   density_kg_m3=density, mass_per_length_kg_m=rail_data.mass_per_length_kg_m),
                     section=dataclasses.asdict(section.properties()), support=support, pad_length_m=pad_length_m,
+                    pad_patch_m=None if pad_patch_m is None else list(pad_patch_m),
                     pad_positions_m=pads.tolist(), pad_layout=pad_layout, mode_symmetry=symmetry,
                     load_patches={name: dict(x_m=x, half_length_m=a, half_width_m=b, y_m=y,
                                              weights=patch_weights[name].tolist(),
@@ -940,10 +950,10 @@ def _along_x(layer_x_m, x_m):
     return 2 * element + np.arange(3), np.array([(1 - xi) * (1 - 2 * xi), 4 * xi * (1 - xi), xi * (2 * xi - 1)])
 
 
-def _head_top_edges(section):
-    """The quadratic outline edges of the head top over the full width: (nodes (3,), mirrored 0/1, y (3,))
-    each, the nodes in edge order (end, mid-side, end)."""
-    top = set(section.node_sets["head_top"].tolist())
+def _surface_edges(section, surface="head_top"):
+    """The quadratic outline edges of a section surface (node set ``head_top`` or ``foot_bottom``) over the full
+    width: (nodes (3,), mirrored 0/1, y (3,)) each, the nodes in edge order (end, mid-side, end)."""
+    top = set(section.node_sets[surface].tolist())
     reference = profiles.QUAD9_REFERENCE
     sides = [np.flatnonzero(reference[:, axis] == value)[np.argsort(reference[reference[:, axis] == value, 1 - axis])]
              for axis in (0, 1) for value in (-1, 1)]
@@ -971,7 +981,7 @@ def _edge_weights(y_ends, y_m):
 def _head_top_weights(section, y_m):
     """Half-section nodes, mirrored flag and weights (3,) of the head-top outline at lateral position y_m
     (the quadratic outline edge through it)."""
-    for nodes, mirrored, y in _head_top_edges(section):
+    for nodes, mirrored, y in _surface_edges(section):
         if min(y) - 1e-12 <= y_m <= max(y) + 1e-12:
             return nodes, mirrored, _edge_weights(y, y_m)
     raise InputError(f"contact_points: y_m = {y_m:g} m is not on the head top (the outline band "
@@ -984,11 +994,12 @@ _GAUSS_POINTS = (1 + np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])) / 2
 _GAUSS_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18
 
 
-def _consistent_strip(section, layer_x_m, x_m, half_length_m, y_m, half_width_m):
+def _consistent_strip(section, layer_x_m, x_m, half_length_m, y_m, half_width_m, surface="head_top"):
     """Rows (layer, half-section node, mirrored) and weights (sum 1) of the consistent nodal load of a
-    uniform vertical pressure (unit total force) on the head top over |x - x_m| <= half_length_m,
-    |y - y_m| <= half_width_m (y as the surface's projection): 3-point Gauss quadrature of the shape
-    functions over each element's covered part along x and each outline edge's covered part across."""
+    uniform vertical pressure (unit total force) on the head top (or the section surface ``surface``, see
+    `_surface_edges`) over |x - x_m| <= half_length_m, |y - y_m| <= half_width_m (y as the surface's
+    projection): 3-point Gauss quadrature of the shape functions over each element's covered part along x
+    and each outline edge's covered part across."""
     along = {}
     x0, x1 = max(x_m - half_length_m, 0.0), min(x_m + half_length_m, layer_x_m[-1])
     dx = 2 * layer_x_m[1]
@@ -999,7 +1010,7 @@ def _consistent_strip(section, layer_x_m, x_m, half_length_m, y_m, half_width_m)
             for layer, value in zip(layers, shape):
                 along[layer] = along.get(layer, 0.0) + weight * value
     across = {}
-    for nodes, mirrored, y in _head_top_edges(section):
+    for nodes, mirrored, y in _surface_edges(section, surface):
         lo, hi = max(y_m - half_width_m, min(y)), min(y_m + half_width_m, max(y))
         if hi <= lo:
             continue
@@ -1008,10 +1019,50 @@ def _consistent_strip(section, layer_x_m, x_m, half_length_m, y_m, half_width_m)
                 key = (int(node), mirrored if section.nodes[node, 0] > 1e-12 else 0)
                 across[key] = across.get(key, 0.0) + weight * value
     if not along or not across:
-        raise InputError(f"load_patches: the strip at x = {x_m:g}, y = {y_m:g} m covers no head-top surface")
+        raise InputError(f"load_patches: the strip at x = {x_m:g}, y = {y_m:g} m covers no {surface.replace('_', '-')} "
+                         f"surface")
     rows = np.array([(layer, node, mirrored) for layer in along for node, mirrored in across])
     weights = np.array([a * c for a in along.values() for c in across.values()])
     return rows, weights / weights.sum()
+
+
+def foot_patch_weights(section, layer_x_m, x_m, length_m, width_m):
+    """A pad patch on the foot bottom: the consistent nodal load of a uniform vertical pressure (unit total
+    force) on the rectangle |x - x_m| <= length_m / 2, |y| <= width_m / 2 (`_consistent_strip` on the
+    ``foot_bottom`` surface). Its weights are also those of the pressure-weighted mean displacement of the
+    rectangle (u = sum_i w_i u_z,i), on which the patch pad acts as one spring.
+
+    Parameters
+    ----------
+    section : `profiles.SectionMesh`, half section
+    layer_x_m : (n_layers,) x of the node layers, m
+    x_m : patch centre along the rail, m
+    length_m, width_m : patch size along the rail and across, m
+
+    Returns
+    -------
+    rows : (n, 3) int, (node layer, half-section node, mirrored onto y < 0: 0/1)
+    weights : (n,) sum 1 (nodes of element faces the patch covers in part may carry negative weights)
+    """
+    return _consistent_strip(section, layer_x_m, x_m, length_m / 2, 0.0, width_m / 2, surface="foot_bottom")
+
+
+def _check_pad_patch(pad_patch_m, support, section, pads, length_m, pad_length_m):
+    """(length_m, width_m) of the patch pad as floats for support "patch", else None; InputError naming the field."""
+    if support != "patch":
+        if pad_patch_m is not None:
+            raise InputError(f"pad_patch_m: only with support = 'patch', got support = {support!r}")
+        return None
+    if pad_patch_m is None:
+        raise InputError("pad_patch_m: required for support = 'patch' (length_m, width_m of the patch)")
+    values = np.atleast_1d(checks.as_finite_array("pad_patch_m", pad_patch_m)).astype(float)
+    foot_width = 2 * float(section.nodes[section.node_sets["foot_bottom"], 0].max())
+    if values.shape != (2,) or np.any(values <= 0) or values[0] > pad_length_m or values[1] > foot_width:
+        raise InputError(f"pad_patch_m: must be (length_m, width_m) with 0 < length_m <= pad_length_m = "
+                         f"{pad_length_m:g} m and 0 < width_m <= the foot width {foot_width:g} m, got {pad_patch_m!r}")
+    if np.any(pads - values[0] / 2 < 0) or np.any(pads + values[0] / 2 > length_m):
+        raise InputError(f"pad_patch_m: each patch (length {values[0]:g} m) must lie on the rail [0, {length_m:g}] m")
+    return float(values[0]), float(values[1])
 
 
 def _foot_bottom_line(section):
@@ -1041,7 +1092,7 @@ def _point(layers, along, nodes, mirrored, across):
 
 
 def _stored_nodes(section, layer_x_m, pads, pad_length_m, support, patches, output_positions_m=(),
-                  pad_stations=None, contact_points=None, consistent_patches=False):
+                  pad_stations=None, contact_points=None, consistent_patches=False, pad_patch_m=None):
     """The stored points and their node sets.
 
     Returns
@@ -1079,7 +1130,10 @@ def _stored_nodes(section, layer_x_m, pads, pad_length_m, support, patches, outp
     for k, x in enumerate(pads):
         if f"pad_{k}" in requests:
             continue
-        if support == "point":
+        if support == "patch":
+            rows, weights = foot_patch_weights(section, layer_x_m, x, *pad_patch_m)
+            requests[f"pad_{k}"] = [(rows, weights)]
+        elif support == "point":
             requests[f"pad_{k}"] = ([_point(*_along_x(layer_x_m, x), [section.points["foot"]], 0, [1.0])]
                                     if pad_stations is not None else
                                     [node(np.argmin(np.abs(layer_x_m - x)), section.points["foot"])])
