@@ -244,7 +244,7 @@ class CosimForces:
 
     def _state(self, q, v, a):
         track = self.track
-        return [np.vstack([q, v, a])] + [np.vstack([track.q[k], track.v[k], track.a[k]]) for k in range(2)]
+        return [(q, v, a)] + [(track.q[k], track.v[k], track.a[k]) for k in range(2)]
 
     def initial_forces(self):
         """Element forces (N) at the static start, as `accept` returns them."""

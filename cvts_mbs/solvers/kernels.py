@@ -183,6 +183,24 @@ def rows_load(rows, weights, out, scale):
 
 
 @njit(cache=True, fastmath=True)
+def outputs_product(columns_t, q, v, a, used, values):
+    """values[used[j]] += (c_j . q, c_j . v, c_j . a) for the rows c_j of ``columns_t`` (n_used, n): the
+    recorded outputs (displacements, velocities, accelerations) that read one state block (q, v, a each (n,))."""
+    for j in range(columns_t.shape[0]):
+        sum_q = 0.0
+        sum_v = 0.0
+        sum_a = 0.0
+        for i in range(columns_t.shape[1]):
+            c = columns_t[j, i]
+            sum_q += c * q[i]
+            sum_v += c * v[i]
+            sum_a += c * a[i]
+        values[used[j], 0] += sum_q
+        values[used[j], 1] += sum_v
+        values[used[j], 2] += sum_a
+
+
+@njit(cache=True, fastmath=True)
 def subtract_linear_forces(q, v, modal_c, omega2, damper_shapes, damper_c, out):
     """out -= 2 zeta Omega v + Omega^2 q + D^T c D v: the rails' modal damping and stiffness (diagonal,
     (n,)) and the end dampers (shapes (n_d, n), coefficients c (n_d)), for q, v and out (2, n)."""
@@ -202,7 +220,7 @@ def subtract_linear_forces(q, v, modal_c, omega2, damper_shapes, damper_c, out):
 
 @njit(cache=True, fastmath=True)
 def track_predict(constants, q, v, a, a_previous, aux, static_load, modal_c, omega2, offsets, sizes, stiffness_blocks,
-                  inverse_blocks, damper_shapes, damper_c, woodbury_ut, woodbury_w, rows, aux_base, q_pred, v_pred,
+                  inverse_blocks, damper_shapes, damper_rates, woodbury_ut, woodbury_w, rows, aux_base, q_pred, v_pred,
                   a_free, y_free):
     """The track's free generalized-alpha step (no new loads at R, `cvts_mbs.solvers.track`).
 
@@ -210,9 +228,12 @@ def track_predict(constants, q, v, a, a_previous, aux, static_load, modal_c, ome
     a_previous of the step before; the modal damping acts on v - kappa h (3 a_{n+1} - 4 a_n + a_{n-1})
     (`TrackSubstructure`; kappa = 0: on Newmark's v); static_load
     (n_rails, n) gravity and the FD history; modal_c, omega2 (n,) diagonal damping and stiffness;
-    stiffness_blocks (k_Z G) and inverse_blocks (of the block part of M_eff) by `block_product`; the
-    dampers (n_d, n) with c (n_d); the Woodbury factors U^T (n_d, n) and W (n_d, n_d); rows R (n_R, n).
-    Fills aux_base, q_pred, v_pred, a_free (2, n) and y_free = R (q_pred + h^2 beta r a_free) (2, n_R)."""
+    stiffness_blocks (k_Z G) and inverse_blocks (of the block part B0 of M_eff) by `block_product`; the
+    dampers' shapes D (n_d, n); the Woodbury factors U^T = (B0^-1 D^T)^T (n_d, n) and W (n_d, n_d); rows R (n_R, n).
+    With L the load without the dampers, M_eff^-1 (L - D^T c D v_pred) = a0 - U (W D a0 + (I - W D U) c D v_pred),
+    a0 = B0^-1 L (U^T L = D a0, B0 symmetric): three products with the dampers' rows instead of four;
+    ``damper_rates`` = (I - W D U) diag(c). Fills aux_base, q_pred, v_pred, a_free (2, n) and
+    y_free = R (q_pred + h^2 beta r a_free) (2, n_R)."""
     h, alpha_m, alpha_f, gamma, beta, r, kappa = constants
     n_rails, n = q.shape
     for k in range(n_rails):
@@ -222,22 +243,25 @@ def track_predict(constants, q, v, a, a_previous, aux, static_load, modal_c, ome
             q_pred[k, i] = q[k, i] + h * v[k, i] + h * h * ((0.5 - beta) * aux[k, i] + beta * base)
             v_pred[k, i] = v[k, i] + h * ((1 - gamma) * aux[k, i] + gamma * base)
     load = static_load.copy()
-    subtract_linear_forces(q_pred, v_pred, modal_c, omega2, damper_shapes, damper_c, load)
-    if kappa != 0.0:
-        for k in range(n_rails):
-            for i in range(n):
-                load[k, i] -= modal_c[i] * kappa * h * (4.0 * a[k, i] - a_previous[k, i])
-    n_d = damper_c.size
+    for k in range(n_rails):
+        for i in range(n):
+            load[k, i] -= modal_c[i] * (v_pred[k, i] + kappa * h * (4.0 * a[k, i] - a_previous[k, i])) \
+                + omega2[i] * q_pred[k, i]
+    n_d = damper_rates.shape[0]
     block_product(offsets, sizes, offsets, sizes, stiffness_blocks, q_pred, load, -1.0, True)
     block_product(offsets, sizes, offsets, sizes, inverse_blocks, load, a_free, 1.0, False)
     if n_d:
+        rates = np.empty((n_rails, n_d))
         projected = np.empty((n_rails, n_d))
-        rows_product(woodbury_ut, load, projected)
+        rows_product(damper_shapes, v_pred, rates)
+        rows_product(damper_shapes, a_free, projected)
         corrected = np.zeros((n_rails, n_d))
         for k in range(n_rails):
             for i in range(n_d):
+                total = 0.0
                 for j in range(n_d):
-                    corrected[k, i] += woodbury_w[i, j] * projected[k, j]
+                    total += woodbury_w[i, j] * projected[k, j] + damper_rates[i, j] * rates[k, j]
+                corrected[k, i] = total
         rows_load(woodbury_ut, corrected, a_free, -1.0)
     moved = np.empty((n_rails, n))
     for k in range(n_rails):

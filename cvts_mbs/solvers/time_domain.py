@@ -40,6 +40,7 @@ from ..elements.contact import LinearisedContact
 from ..errors import InputError, SolverError
 from ..modal.basis import COUPLING_TOLERANCE, rail_blocks
 from ..results import TimeResult
+from .kernels import outputs_product
 from .track import FOX_GOODWIN, damping_correction, pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
@@ -547,11 +548,11 @@ class _Recorder:
         fixed = self.full_columns.copy()
         for name in self.moving_outputs:
             fixed[:, self.output_slices[name]] = 0.0
-        # per block only the outputs that read it: (rows of the block, output indices)
+        # per block only the outputs that read it: (their columns over the block, transposed; output indices)
         self.output_columns = []
         for index in blocks:
             used = np.flatnonzero(np.any(fixed[index] != 0, axis=0))
-            self.output_columns.append((np.ascontiguousarray(fixed[np.ix_(index, used)]), used))
+            self.output_columns.append((np.ascontiguousarray(fixed[np.ix_(index, used)].T), used))
         self.kinematics = {kind: np.full((n_rows, sizes[-1]), np.nan)
                            for kind in ("displacement", "velocity", "acceleration")}
         n_pads = 2 * model.scenario.track.n_pads
@@ -569,15 +570,15 @@ class _Recorder:
 
             self.bar = tqdm(total=n_steps, unit="step", desc="time domain", mininterval=1.0)
 
-    def _outputs(self, parts, t):
-        """(n_out, 3) output displacements, velocities, accelerations at t (s) from the (3, n_b) state blocks."""
+    def _outputs(self, blocks, t):
+        """(n_out, 3) output displacements, velocities, accelerations at t (s) from the (q, v, a) of each block."""
         values = np.zeros((self.full_columns.shape[1], 3))
-        for part, (columns, used) in zip(parts, self.output_columns):
-            values[used] += (part @ columns).T
+        for block, (columns_t, used) in zip(blocks, self.output_columns):
+            outputs_product(columns_t, *(np.ascontiguousarray(x) for x in block), used, values)
         if self.moving_outputs:
             state = np.empty((3, self.model.n_q))
-            for part, index in zip(parts, self.blocks):
-                state[:, index] = part
+            for block, index in zip(blocks, self.blocks):
+                state[:, index] = block
             rails = [state[:, self.model.blocks[f"rail_{side}"]] for side in (0, 1)]
             for name in self.moving_outputs:
                 if name == "rail_contact":          # wheelset k // 2 on rail k % 2
@@ -593,7 +594,7 @@ class _Recorder:
         rest = np.zeros_like(q)
         state = np.vstack([q, rest, rest])
         values = (state @ self.full_columns).T if self.moving is None else \
-            self._outputs([state[:, index] for index in self.blocks], 0.0)
+            self._outputs([tuple(state[:, index]) for index in self.blocks], 0.0)
         self._store(values, 0.0, self.forces.element_forces(q, rest, 0.0) if forces is None else forces)
 
     def _store(self, values, t, f):
@@ -610,12 +611,12 @@ class _Recorder:
 
     def __call__(self, q, v, a, t):
         """Post-step of the monolithic engine: commit the step's histories, then `record`."""
-        return self.record(lambda: [np.vstack([q, v, a])], t,
+        return self.record(lambda: [(q, v, a)], t,
                            self.forces.element_forces(q, v, t, commit=True, acceleration=a))
 
     def record(self, state, t, f):
-        """One accepted step with element forces f; ``state()`` returns the (3, n_b) blocks of (q, v, a)
-        (called at the kept steps only). A non-finite contact force, or an output displacement beyond
+        """One accepted step with element forces f; ``state()`` returns (q, v, a) of each block (`blocks`; called
+        at the kept steps only). A non-finite contact force, or an output displacement beyond
         `DIVERGENCE_LIMIT_M` at a kept step, ends the run (SolverError)."""
         self.step += 1
         self.stamps[self.stamps[0] is not None] = time.perf_counter()

@@ -192,6 +192,8 @@ class TrackSubstructure:
         self.woodbury_ut = np.ascontiguousarray(u)
         self.woodbury_w = (np.linalg.solve(np.eye(n_d) + damping[:, None] * (self.damper_shapes @ u.T), np.diag(damping))
                            if n_d else np.zeros((0, 0)))
+        # the dampers' forces -D^T c D v_pred through M_eff^-1 = B0^-1 - U W U^T: -U (I - W D U) c D v_pred
+        self.damper_rates = (np.eye(n_d) - self.woodbury_w @ (self.damper_shapes @ u.T)) * self.damper_c[None, :]
         rows = np.ascontiguousarray(self.rows[:, order])
         self._rows = rows
         response = self.solve(rows)                                         # (n_R, n_r): S^T = (M_eff^-1 R^T)^T
@@ -224,7 +226,7 @@ class TrackSubstructure:
     def _static_load(self):
         """Gravity and the pads' FD history on the modes: the Zener force at z = 0, spread by -V L."""
         out = self.gravity.copy()
-        history = self.pad_zener.force(np.zeros(2 * self.n_z)).reshape(2, -1)
+        history = self.pad_zener.affine()[0].reshape(2, -1)
         block_product(self.offsets, self.sizes, self.z_blocks.offsets, self.z_blocks.sizes, self.spreading,
                       history, out, -1.0, True)
         return out
@@ -325,7 +327,7 @@ class TrackSubstructure:
         aux_base, q_pred, v_pred, a_free = self._scratch
         track_predict(self.constants, self.q, self.v, self.a, self.a_previous, self.aux, self._static, self.modal_c, self.omega2,
                       self.offsets, self.sizes, self.stiffness_blocks, self.inverse_blocks, self.damper_shapes,
-                      self.damper_c, self.woodbury_ut, self.woodbury_w, self._rows, aux_base, q_pred, v_pred, a_free,
+                      self.damper_rates, self.woodbury_ut, self.woodbury_w, self._rows, aux_base, q_pred, v_pred, a_free,
                       self._y_free)
         return self._y_free
 
