@@ -140,11 +140,11 @@ class CosimForces:
         compliance at time t (s); nothing for stationary contacts."""
         if self.moving is None:
             return
-        residual = self.moving.at(t)[1]
+        rows, residual = self.moving.at(t)
         if one_step:
             self.track.place_contacts(*self.moving.derived(t, "track", self.track.contact_solutions))
         else:
-            self.track.place_contacts(self.moving.at(t)[0][:, self.track.order])
+            self.track.place_contacts(rows[:, self.track.order])
         self._contact[2][:] = np.repeat(residual, 2)
 
     def _update_committed_laws(self):

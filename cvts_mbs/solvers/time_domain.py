@@ -538,14 +538,14 @@ class _Recorder:
         self.every = int(record_every)
         n_rows = n_steps // self.every + 1
         self.names = list(model.outputs)
-        # dense transpose: (3, n_q) @ (n_q, n_out) is ~4x faster per step than the sparse product
-        self.full_columns = sp.vstack([model.outputs[name] for name in self.names]).T.toarray()
+        columns = sp.vstack([model.outputs[name] for name in self.names]).T.toarray()      # (n_q, n_out)
         blocks = [np.arange(model.n_q)] if blocks is None else blocks
         sizes = np.cumsum([0] + [model.outputs[name].shape[0] for name in self.names])
         self.output_slices = {name: slice(a, b) for name, a, b in zip(self.names, sizes[:-1], sizes[1:])}
+        self.n_outputs = int(sizes[-1])
         self.moving, self.blocks = moving, blocks
         self.moving_outputs = [] if moving is None else [name for name in self.names if name.startswith("rail_")]
-        fixed = self.full_columns.copy()
+        fixed = columns.copy()
         for name in self.moving_outputs:
             fixed[:, self.output_slices[name]] = 0.0
         # per block only the outputs that read it: (their columns over the block, transposed; output indices)
@@ -572,7 +572,7 @@ class _Recorder:
 
     def _outputs(self, blocks, t):
         """(n_out, 3) output displacements, velocities, accelerations at t (s) from the (q, v, a) of each block."""
-        values = np.zeros((self.full_columns.shape[1], 3))
+        values = np.zeros((self.n_outputs, 3))
         for block, (columns_t, used) in zip(blocks, self.output_columns):
             outputs_product(columns_t, *(np.ascontiguousarray(x) for x in block), used, values)
         if self.moving_outputs:
@@ -592,9 +592,7 @@ class _Recorder:
         """Record the static start (t = 0, at rest); ``forces`` the element forces there (default: from the
         force model)."""
         rest = np.zeros_like(q)
-        state = np.vstack([q, rest, rest])
-        values = (state @ self.full_columns).T if self.moving is None else \
-            self._outputs([tuple(state[:, index]) for index in self.blocks], 0.0)
+        values = self._outputs([(q[index], rest[index], rest[index]) for index in self.blocks], 0.0)
         self._store(values, 0.0, self.forces.element_forces(q, rest, 0.0) if forces is None else forces)
 
     def _store(self, values, t, f):
