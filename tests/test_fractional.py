@@ -335,6 +335,38 @@ def test_force_inside_the_step_is_the_law_on_the_grid_through_that_time(scheme):
     assert min(plain) > 50 * max(stage)
 
 
+@pytest.mark.parametrize("scheme", ["gl", "bdf4"])
+def test_compiled_fast_memory_is_its_definition(scheme):
+    # The compiled fast commit (`fast_commit`) against the algorithm written out here as direct sums: the history
+    # of step n + 1 weights the prefiltered values y~ = v * g at lags j <= r_n exactly (w_j) and the older ones with
+    # the exponential sum w~_j = sum_k c_k e^{-j s_k}; r_n = n below J0 - 1 + M, then J0 - 1 + (n - J0 + 1) mod M
+    # (the oldest M folded at once). Different α per element. Rounding only: 1e-12.
+    alpha = np.array([0.3, 0.55, 0.8])
+    zener = FractionalZener(a=RAILPAD["a"], b=RAILPAD["b"], c=RAILPAD["c"], alpha=alpha)
+    x = mixed_inputs(300)[:, 1:]
+    steps, j0, block = len(x), FAST_EXACT_STEPS, grunwald.FAST_BLOCK
+    rates, coefficients = gl_tail_exponentials(alpha, steps)
+    lags = np.arange(1, steps + 1)
+    approximate = np.exp(-np.outer(lags, rates)) @ coefficients          # w~_j, (steps, 3)
+    exact = gl_weights(alpha, steps + 1)[1:]
+    scheme_ = SCHEMES[scheme]
+    taps = np.ones((1, 3)) if scheme_.taps(alpha) is None else scheme_.taps(alpha)
+    gain_h = DT**-alpha * scheme_.scale(alpha)
+    gain = (RAILPAD["b"] + RAILPAD["c"] * gain_h) / (1 + RAILPAD["a"] * gain_h)
+    g, filtered, force = np.zeros((steps, 3)), np.zeros((steps, 3)), np.zeros((steps, 3))
+    for n in range(steps):          # force at step n from the n values before
+        recent = n if n < j0 - 1 + block else j0 - 1 + (n - j0 + 1) % block
+        weights = np.where((lags[:n] <= recent)[:, None], exact[:n], approximate[:n])
+        history = np.sum(weights * filtered[n - 1::-1][:n], axis=0) if n else np.zeros(3)
+        pre = np.sum(taps[1:n + 1] * g[n - 1::-1][:len(taps) - 1], axis=0) if n else np.zeros(3)
+        force[n] = gain * x[n] + gain_h / (1 + RAILPAD["a"] * gain_h) * (history + pre)
+        g[n] = RAILPAD["c"] * x[n] - RAILPAD["a"] * force[n]
+        filtered[n] = g[n] + pre
+    stepper = zener.stepper(DT, "fast", scheme, horizon_steps=steps)
+    compiled = drive(stepper, x)
+    np.testing.assert_allclose(compiled, force, rtol=0, atol=1e-12 * np.max(np.abs(force)))
+
+
 @pytest.mark.parametrize("memory", MEMORY_MODES)
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_load_history_continues_like_an_uninterrupted_run(memory, scheme):

@@ -21,12 +21,13 @@ Time discretisation and memory modes: `cvts_mbs.elements.grunwald`.
 """
 
 import numpy as np
+from numba import njit
 
 from ..checks import as_finite_array, broadcast, choice, non_negative, open_interval, positive
 from ..errors import InputError
 from ._history import drive
-from .grunwald import (FAST_MAX_STEPS, MEMORY_MODES, SCHEMES, SHORT_WINDOW, _ExactSum, _FastSum, _time_step,
-                       discrete_symbol, gl_weights)
+from .grunwald import (FAST_MAX_STEPS, MEMORY_MODES, SCHEMES, SHORT_WINDOW, _ExactMemory, _FastSum, _time_step,
+                       discrete_symbol, fast_advance, gl_weights)
 from .mittag_leffler import mittag_leffler_neg
 
 
@@ -59,20 +60,16 @@ class ZenerStepper:
         self._x0, self._f0 = x0, b * x0
         self._static_base = self._f0 - self._gain * x0     # F at x = 0 without the history (`affine`)
         self._a, self._c = a, c
+        self._law = (x0, self._f0, self._gain, a, c)     # the law's arguments of `zener_step`
+        taps = scheme.taps(columns)
         if memory == "fast":
-            self._memory = _FastSum(columns, n, FAST_MAX_STEPS if horizon_steps is None else horizon_steps)
+            self._memory = _FastSum(columns, n, taps, FAST_MAX_STEPS if horizon_steps is None else horizon_steps)
         else:
-            self._memory = _ExactSum(
-                lambda count: gl_weights(columns, count), n, int(window) if memory == "short" else None
-            )
-        self._prefilter = None
-        self._taps = scheme.taps(columns)
-        if self._taps is not None:
-            self._prefilter = _ExactSum(lambda count: self._taps[:count], n, len(self._taps) - 1)
+            self._memory = _ExactMemory(lambda count: gl_weights(columns, count), n, taps,
+                                        int(window) if memory == "short" else None)
         # history offsets of the last max(p, 2) steps, oldest first (the last: this step's), for `force`
         self._offsets = np.zeros((max(scheme.order, 2), n))
         self._stage_weights = {}
-        self._update()
 
     def force(self, x, fraction=1.0):
         """Trial force (N, shape (n_elements,)) for displacement x (m) at t_{n−1} + fraction h.
@@ -97,15 +94,15 @@ class ZenerStepper:
 
     def commit(self, x):
         """Accept the step with displacement x (m): update the memory, return the committed force (N)."""
-        deviation = x - self._x0
-        force_deviation = self._gain * deviation + self._offsets[-1]
-        y = self._c * deviation - self._a * force_deviation
-        if self._prefilter is not None:
-            self._prefilter.push(y)
-            y = y + self._pre
-        self._memory.push(y)
-        self._update()
-        return self._f0 + force_deviation
+        x = np.ascontiguousarray(x, dtype=float)
+        force = np.empty(self.n_elements)
+        if isinstance(self._memory, _FastSum):
+            fast_commit(x, *self._law, self._history_gain, self._offsets, force, *self._memory.state)
+        else:
+            y = np.empty(self.n_elements)
+            zener_step(x, *self._law, self._offsets, force, y)
+            shift_offsets(self._offsets, self._history_gain, self._memory.advance(y))
+        return force
 
     def load_history(self, x, force):
         """Continue from a recorded run: as if ``commit(x[i])`` had returned ``force[i]`` for each row.
@@ -133,24 +130,8 @@ class ZenerStepper:
 
     def _extend(self, x, force):
         """Memory update of `load_history` for the rows x, force (m, n_elements)."""
-        y = self._c * (x - self._x0) - self._a * (force - self._f0)
-        if self._prefilter is not None:
-            lag = len(self._taps) - 1
-            past = self._prefilter.rows
-            padded = np.concatenate([np.zeros((lag - len(past), self.n_elements)), past, y])
-            self._prefilter.extend(y)
-            y = sum(tap * padded[lag - i : lag - i + len(y)] for i, tap in enumerate(self._taps))
-        self._memory.extend(np.ascontiguousarray(y))
-        self._update()
-
-    def _update(self):
-        """Precompute the next step's force from the memory: F = b x0 + gain (x − x0) + offset."""
-        past = self._memory.history()
-        if self._prefilter is not None:
-            self._pre = self._prefilter.history()
-            past = past + self._pre
-        self._offsets[:-1] = self._offsets[1:]
-        self._offsets[-1] = self._history_gain * past
+        y = np.ascontiguousarray(self._c * (x - self._x0) - self._a * (force - self._f0))
+        shift_offsets(self._offsets, self._history_gain, self._memory.extend(y))
 
     def _offset(self, fraction):
         """History part of the force at t_{n−1} + fraction h (N): interpolated, see `force`."""
@@ -163,6 +144,41 @@ class ZenerStepper:
                                 for node in nodes])
             self._stage_weights[fraction] = weights
         return weights @ self._offsets
+
+
+@njit(cache=True)
+def zener_step(x, x0, f0, gain, a, c, offsets, force, y):
+    """The committed force of the step (into ``force``, N), F = b x0 + gain (x − x0) + offset (module notes), and
+    the value y = c (x − x0) − a (F − b x0) of the history sequence g (into ``y``), for x (m) and the
+    stepper's arrays (n,): x0 m, f0 = b x0 N, gain N/m; a s^α, c N s^α/m; offsets (p, n) N, the last this
+    step's history part."""
+    for i in range(x.size):
+        deviation = x[i] - x0[i]
+        force_deviation = gain[i] * deviation + offsets[-1, i]
+        force[i] = f0[i] + force_deviation
+        y[i] = c[i] * deviation - a[i] * force_deviation
+
+
+@njit(cache=True)
+def shift_offsets(offsets, history_gain, past):
+    """Shift in the next step's history part of the force, history_gain * past (N; offsets (p, n), oldest first)."""
+    for k in range(offsets.shape[0] - 1):
+        offsets[k] = offsets[k + 1]
+    for i in range(past.size):
+        offsets[-1, i] = history_gain[i] * past[i]
+
+
+@njit(cache=True)
+def fast_commit(x, x0, f0, gain, a, c, history_gain, offsets, force, taps, ring, pre, recent, counts, reversed_weights,
+                fold_powers, fold_decay, block_coefficients, tail, block):
+    """`ZenerStepper.commit` with the fast memory in one compiled call: `zener_step`, `fast_advance` (the memory's
+    state after ``force``, `_FastSum.state`), `shift_offsets`."""
+    y = np.empty(x.size)
+    past = np.empty(x.size)
+    zener_step(x, x0, f0, gain, a, c, offsets, force, y)
+    fast_advance(y, taps, ring, pre, recent, counts, reversed_weights, fold_powers, fold_decay, block_coefficients,
+                 tail, block, past)
+    shift_offsets(offsets, history_gain, past)
 
 
 class FractionalZener:

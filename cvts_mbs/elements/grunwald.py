@@ -24,7 +24,7 @@ after a velocity jump (k = 1), for every scheme; a deviation that starts as t² 
 (static) history the model starts from, as after a force applied at t = 0, keeps order min(p, 4): BDF3
 and BDF4 keep their order there. Measured: tests/test_cq_schemes.py.
 
-Memory modes (one interface, strategy objects `_ExactSum` / `_FastSum`):
+Memory modes (one interface, strategy objects `_ExactMemory` / `_FastSum`, the prefilter inside):
 
 * ``"full"``: the exact sum over the whole history, O(n) work and storage per step.
 * ``"short"``: the last ``window`` steps only (default `SHORT_WINDOW`). The neglected tail bounds the
@@ -53,6 +53,7 @@ displacement history at once by FFT (O(N log N)); the tests and the benchmark us
 import dataclasses
 
 import numpy as np
+from numba import njit
 
 from ..checks import as_finite_array, choice, open_interval, positive
 from ..errors import InputError
@@ -312,98 +313,184 @@ class _Buffer:
         self._start, self._stop = 0, len(rows)
 
 
-class _ExactSum:
-    """Σ_{j=1..m} w_j y_{n−j} over the m stored past values: all of them, or the last ``window``.
+def _prefilter_block(past, y, taps):
+    """The prefiltered values y_i + Σ_{j>=1} v_j y_{i−j} of the rows ``y`` (m, n), after the raw values ``past``
+    (oldest first; fewer than the taps' lag means a zero history before them); taps (n_taps, 1 or n)."""
+    lag = len(taps) - 1
+    past = past[max(len(past) - lag, 0):] if lag else past[:0]
+    padded = np.concatenate([np.zeros((lag - len(past), y.shape[1])), past, y])
+    return sum(tap * padded[lag - i: lag - i + len(y)] for i, tap in enumerate(taps))
 
-    ``weights(count)`` returns w_0 .. w_{count−1}, shape (count, 1 or n_columns).
+
+class _ExactMemory:
+    """Σ_{j>=1} ω_j y_{n−j} of the scheme, ω = w * v (the weights after the prefilter ``taps`` v, module notes), over
+    the stored past: all of it, or the last ``window`` prefiltered values (the reference memories, numpy).
+
+    ``weights(count)`` returns w_0 .. w_{count−1}, shape (count, 1 or n_columns); ``taps`` (n_taps, 1 or n) or None.
     """
 
-    def __init__(self, weights, n_columns, window=None):
+    def __init__(self, weights, n_columns, taps, window=None):
         self._weights = weights
         self._window = window
-        self._buffer = _Buffer(n_columns)
-        self._reversed = np.empty((0, 1))  # _reversed[-j] = w_j
+        self._taps = np.ones((1, 1)) if taps is None else taps
+        self._filtered = _Buffer(n_columns)
+        self._raw = _Buffer(n_columns)          # the last n_taps − 1 raw values, for the prefilter
+        self._reversed = np.empty((0, 1))       # _reversed[-j] = w_j
 
-    @property
-    def rows(self):
-        """The stored past values, oldest first, shape (m, n_columns)."""
-        return self._buffer.rows
-
-    def push(self, y):
-        self._buffer.append(y)
-        if self._window is not None and len(self._buffer) > self._window:
-            self._buffer.drop(1)
+    def advance(self, y):
+        """Append the raw value y (n_columns,); return the history Σ_{j>=1} ω_j y_{n+1−j} of the next step."""
+        return self.extend(y[None])
 
     def extend(self, block):
-        self._buffer.extend(block)
-        if self._window is not None and len(self._buffer) > self._window:
-            self._buffer.drop(len(self._buffer) - self._window)
-
-    def history(self):
-        rows = self._buffer.rows
-        m = len(rows)
-        if m > len(self._reversed):
-            size = self._window or max(2 * m, 1024)
+        """Append the raw values ``block`` (m, n_columns), oldest first; return the next step's history."""
+        filtered = _prefilter_block(self._raw.rows, block, self._taps)
+        self._raw.extend(block)
+        self._raw.drop(max(len(self._raw) - (len(self._taps) - 1), 0))
+        self._filtered.extend(filtered)
+        if self._window is not None and len(self._filtered) > self._window:
+            self._filtered.drop(len(self._filtered) - self._window)
+        rows = self._filtered.rows
+        if len(rows) > len(self._reversed):
+            size = self._window or max(2 * len(rows), 1024)
             self._reversed = np.ascontiguousarray(self._weights(size + 1)[size:0:-1])
-        return _contract(self._reversed[len(self._reversed) - m :], rows)
+        # the raw values' part of the next filtered value, v_1 y_n + v_2 y_{n−1} + ... (its ω_0 share)
+        raw = self._raw.rows
+        pre = _contract(self._taps[len(self._taps) - 1:0:-1][len(self._taps) - 1 - len(raw):], raw)
+        return _contract(self._reversed[len(self._reversed) - len(rows):], rows) + pre
 
 
 class _FastSum:
-    """GL history sum at a cost per step independent of the history length (module notes).
+    """The history sum of ``memory="fast"``, at a cost per step independent of the history length (module notes),
+    compiled (`fast_advance`, with the Zener law's step in `cvts_mbs.elements.fractional.fast_commit`; the numpy
+    `_ExactMemory` with the same weights is its reference).
 
-    The recent values y_{n−1} .. y_{n0−J0+1} (J0 − 1 to J0 + M − 2 of them, M = `FAST_BLOCK`) are
-    weighted exactly; older ones enter exponential sums P_k(n0) = Σ_{j>=J0} e^{−(j−J0) s_k} y_{n0−j}.
-    These are brought up to date once per block of M steps (a matrix product), and so is their
-    contribution to each step of the block, Σ_k c_k e^{−(J0+m) s_k} P_k(n0) at n = n0 + m (another).
-    Per step there remains one short exact sum over the recent values.
+    The prefilter keeps the last n_taps − 1 raw values in a ring. Of the prefiltered values, the recent
+    ones y_{n−1} .. y_{n0−J0+1} (J0 − 1 to J0 + M − 2 of them, M = `FAST_BLOCK`) are weighted exactly; older
+    ones enter exponential sums P_k(n0) = Σ_{j>=J0} e^{−(j−J0) s_k} y_{n0−j}. These are brought up to date once
+    per block of M steps (a matrix product), and so is their contribution to each step of the block,
+    Σ_k c_k e^{−(J0+m) s_k} P_k(n0) at n = n0 + m (another). Per step there remain two short exact sums.
     """
 
-    def __init__(self, alpha, n_columns, max_steps=FAST_MAX_STEPS):
+    def __init__(self, alpha, n_columns, taps, max_steps=FAST_MAX_STEPS):
         j0, block = FAST_EXACT_STEPS, FAST_BLOCK
-        self._rates, coefficients = gl_tail_exponentials(alpha, max_steps)
-        self._recent = _Buffer(n_columns)
+        rates, coefficients = gl_tail_exponentials(alpha, max_steps)
+        self._taps = np.ones((1, len(alpha))) if taps is None else np.ascontiguousarray(taps)
+        self._ring = np.zeros((len(self._taps) - 1, n_columns))
+        self._pre = np.zeros(n_columns)
+        self._recent = np.zeros((j0 - 1 + block, n_columns))
+        self._counts = np.array([len(self._ring) - 1, 0, 0])     # ring head (newest), ring fill, recent values
         self._reversed = np.ascontiguousarray(gl_weights(alpha, j0 + block - 1)[:0:-1])  # w_{J0+M-2} .. w_1
-        self._fold_powers = self._powers(block)
+        self._rates = rates
+        self._fold_powers = _powers(rates, block)
+        self._fold_decay = np.exp(-block * rates)
         # (M, K, 1 or n): c_k e^{−(J0+m) s_k}
-        decay = np.exp(-np.outer(j0 + np.arange(block), self._rates))
-        self._block_coefficients = decay[:, :, None] * coefficients
-        self._tail = np.zeros((len(self._rates), n_columns))
+        decay = np.exp(-np.outer(j0 + np.arange(block), rates))
+        self._block_coefficients = np.ascontiguousarray(decay[:, :, None] * coefficients)
+        self._tail = np.zeros((len(rates), n_columns))
         self._block = np.zeros((block, n_columns))
 
-    def push(self, y):
-        self._recent.append(y)
-        if len(self._recent) == FAST_EXACT_STEPS - 1 + FAST_BLOCK:
-            self._fold(self._recent.drop(FAST_BLOCK), self._fold_powers)
-            self._start_block()
+    @property
+    def state(self):
+        """The arrays `fast_advance` updates after its ``y``, in its order."""
+        return (self._taps, self._ring, self._pre, self._recent, self._counts, self._reversed, self._fold_powers,
+                self._fold_decay, self._block_coefficients, self._tail, self._block)
 
     def extend(self, block):
-        self._recent.extend(block)
-        surplus = len(self._recent) - (FAST_EXACT_STEPS - 1)
-        if surplus >= FAST_BLOCK:
-            old = self._recent.drop(surplus - surplus % FAST_BLOCK)
-            for start in range(0, len(old), _BLOCK):
-                chunk = old[start : start + _BLOCK]
-                self._fold(chunk, self._powers(len(chunk)))
-            self._start_block()
+        """Append the raw values ``block`` (m, n_columns), oldest first (bulk: matrix products); return the next
+        step's history."""
+        head, filled, count = self._counts
+        ring = self._ring[(head - np.arange(filled - 1, -1, -1)) % max(len(self._ring), 1)]  # oldest first
+        raw = np.concatenate([ring, block])[-len(self._ring):] if len(self._ring) else ring
+        filtered = np.concatenate([self._recent[:count], _prefilter_block(ring, block, self._taps)])
+        kept = min(FAST_EXACT_STEPS - 1 + max(len(filtered) - (FAST_EXACT_STEPS - 1), 0) % FAST_BLOCK, len(filtered))
+        old = filtered[:len(filtered) - kept]
+        for start in range(0, len(old), _BLOCK):
+            chunk = old[start:start + _BLOCK]
+            powers = _powers(self._rates, len(chunk))
+            self._tail *= powers[:, :1] * np.exp(-self._rates)[:, None]
+            self._tail += powers @ chunk
+        if len(old):
+            _block_sums(self._block_coefficients, self._tail, self._block)
+        self._recent[:kept] = filtered[len(filtered) - kept:]
+        self._ring[:len(raw)] = raw
+        self._counts[:] = (len(raw) - 1) % max(len(self._ring), 1), len(raw), kept
+        out = np.empty_like(self._pre)
+        fast_history(self._taps, self._ring, self._pre, self._recent, self._counts, self._reversed, self._block, out)
+        return out
 
-    def history(self):
-        rows = self._recent.rows
-        m = max(len(rows) - (FAST_EXACT_STEPS - 1), 0)
-        return self._block[m] + _contract(self._reversed[len(self._reversed) - len(rows) :], rows)
 
-    def _powers(self, count):
-        """(K, count) e^{−(count−1−i) s_k}: weights of ``count`` consecutive values folded in."""
-        powers = np.exp(-np.outer(self._rates, np.arange(count - 1, -1, -1)))
-        powers[powers < 1e-300] = 0.0  # no subnormals in the products
-        return powers
+def _powers(rates, count):
+    """(K, count) e^{−(count−1−i) s_k}: weights of ``count`` consecutive values folded in."""
+    powers = np.exp(-np.outer(rates, np.arange(count - 1, -1, -1)))
+    powers[powers < 1e-300] = 0.0  # no subnormals in the products
+    return powers
 
-    def _fold(self, rows, powers):
-        """Move ``rows`` (oldest first, next in line for the sums) into the exponential sums."""
-        self._tail *= powers[:, :1] * np.exp(-self._rates)[:, None]
-        self._tail += powers @ rows
 
-    def _start_block(self):
-        if self._block_coefficients.shape[2] == 1:
-            self._block = self._block_coefficients[:, :, 0] @ self._tail
+@njit(cache=True)
+def _block_sums(block_coefficients, tail, block):
+    """block[m] = Σ_k c_k e^{−(J0+m) s_k} P_k (`_FastSum`): (M, K, 1 or n) coefficients, (K, n) sums."""
+    if block_coefficients.shape[2] == 1:
+        block[:] = np.dot(np.ascontiguousarray(block_coefficients[:, :, 0]), tail)
+        return
+    block[:] = 0.0
+    for m in range(block.shape[0]):
+        for k in range(tail.shape[0]):
+            for col in range(tail.shape[1]):
+                block[m, col] += block_coefficients[m, k, col] * tail[k, col]
+
+
+@njit(cache=True)
+def _weighted_rows(weights, first, rows, count, out):
+    """out += Σ_{i<count} weights[first + i] rows[i] per column; weights (., 1 or n)."""
+    wide = weights.shape[1] > 1
+    for i in range(count):
+        if wide:
+            for col in range(out.size):
+                out[col] += weights[first + i, col] * rows[i, col]
         else:
-            self._block = np.einsum("mkn,kn->mn", self._block_coefficients, self._tail)
+            w = weights[first + i, 0]
+            for col in range(out.size):
+                out[col] += w * rows[i, col]
+
+
+@njit(cache=True)
+def fast_history(taps, ring, pre, recent, counts, reversed_weights, block, out):
+    """The next step's history of `_FastSum` into ``out`` (n,), and the prefilter's part of the next value into
+    ``pre``: Σ_{j=1..fill} v_j y_{n+1−j} over the ring (newest at ``counts[0]``)."""
+    head, filled, count = counts[0], counts[1], counts[2]
+    out[:] = block[max(count - (FAST_EXACT_STEPS - 1), 0)]
+    _weighted_rows(reversed_weights, reversed_weights.shape[0] - count, recent, count, out)
+    pre[:] = 0.0
+    wide = taps.shape[1] > 1
+    for j in range(1, filled + 1):
+        row = ring[(head - j + 1) % ring.shape[0]]
+        for col in range(pre.size):
+            pre[col] += taps[j, col if wide else 0] * row[col]
+    out += pre
+
+
+@njit(cache=True)
+def fast_advance(y, taps, ring, pre, recent, counts, reversed_weights, fold_powers, fold_decay, block_coefficients,
+                 tail, block, out):
+    """Append the raw value y (n,) to `_FastSum`'s state (updated in place) and write the next step's history
+    into ``out`` (n,): the prefiltered value y + pre into the recent values; every M of them, the oldest M
+    folded into the exponential sums and the block's contributions recomputed."""
+    n_ring = ring.shape[0]
+    count = counts[2]
+    for col in range(y.size):
+        recent[count, col] = y[col] + pre[col]
+    if n_ring:
+        counts[0] = (counts[0] + 1) % n_ring
+        ring[counts[0]] = y
+        counts[1] = min(counts[1] + 1, n_ring)
+    count += 1
+    block_size = fold_powers.shape[1]
+    if count == recent.shape[0]:
+        for k in range(tail.shape[0]):
+            tail[k] *= fold_decay[k]
+        tail += np.dot(fold_powers, recent[:block_size])
+        recent[:count - block_size] = recent[block_size:count].copy()
+        count -= block_size
+        _block_sums(block_coefficients, tail, block)
+    counts[2] = count
+    fast_history(taps, ring, pre, recent, counts, reversed_weights, block, out)
