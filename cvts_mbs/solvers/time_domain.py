@@ -545,6 +545,16 @@ class _Recorder:
         self.n_outputs = int(sizes[-1])
         self.moving, self.blocks = moving, blocks
         self.moving_outputs = [] if moving is None else [name for name in self.names if name.startswith("rail_")]
+        # per rail, where its coordinates sit in the blocks: (block, positions in it, the rail's coordinates there)
+        self.rail_parts = []
+        for side in (0, 1):
+            rail = model.blocks[f"rail_{side}"]
+            parts = []
+            for b, index in enumerate(blocks):
+                at = np.flatnonzero((index >= rail.start) & (index < rail.stop))
+                if at.size:
+                    parts.append((b, at, index[at] - rail.start))
+            self.rail_parts.append(parts)
         fixed = columns.copy()
         for name in self.moving_outputs:
             fixed[:, self.output_slices[name]] = 0.0
@@ -576,16 +586,17 @@ class _Recorder:
         for block, (columns_t, used) in zip(blocks, self.output_columns):
             outputs_product(columns_t, *(np.ascontiguousarray(x) for x in block), used, values)
         if self.moving_outputs:
-            state = np.empty((3, self.model.n_q))
-            for block, index in zip(blocks, self.blocks):
-                state[:, index] = block
-            rails = [state[:, self.model.blocks[f"rail_{side}"]] for side in (0, 1)]
+            rails = [np.concatenate([np.stack(blocks[b])[:, at] for b, at, _ in parts], axis=1)    # (3, n_r)
+                     for parts in self.rail_parts]
+            coordinates = [np.concatenate([of for _, _, of in parts]) for parts in self.rail_parts]
             for name in self.moving_outputs:
                 if name == "rail_contact":          # wheelset k // 2 on rail k % 2
                     rows = self.moving.at(t)[0]
-                    values[self.output_slices[name]] = [rails[k % 2] @ rows[k // 2] for k in range(8)]
+                    values[self.output_slices[name]] = [rails[k % 2] @ rows[k // 2, coordinates[k % 2]]
+                                                        for k in range(8)]
                 else:                               # a section point of rail 0 under wheelset 1
-                    values[self.output_slices[name]] = [rails[0] @ self.moving.section_rows(t, name[len("rail_"):])]
+                    row = self.moving.section_rows(t, name[len("rail_"):])
+                    values[self.output_slices[name]] = rails[0] @ row[coordinates[0]]
         return values
 
     def initial(self, q, forces=None):
