@@ -104,7 +104,7 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     out_dir : output folder; default ``out/<scenario name>`` (``out/default`` for the short default)
     rail, wheelset, support : model options overriding the scenario's ``[options]``
     duration_s : time-domain run, simulated s (default: ``[simulation] duration_s``, else `FULL`)
-    quick : leave out the linear multisine cross-check
+    quick : leave out the linear multisine cross-check (required with ``running.contacts = "moving"``)
     cache_dir : modal basis cache directory (default ``$CVTS_MBS_CACHE``)
     step_s : time step, s (default: ``[simulation] step_s``, else the model's `default_step_s`)
     crosscheck : (period_s, periods, f_max_hz) of the multisine cross-check (default: the job's lengths,
@@ -143,6 +143,9 @@ def run_main_job(scenario=None, out_dir=None, rail=None, wheelset=None, support=
     if options["duration_s"] <= 2 * FADE_IN_S:
         raise InputError(f"duration_s: must be > {2 * FADE_IN_S:g} s (twice the profile's fade-in, for the "
                          f"random comparison), got {options['duration_s']:g}")
+    if not quick and loaded.spec.running.contacts == "moving":
+        raise InputError("running.contacts: must be 'stationary' for the linear cross-check (its linearised contact "
+                         "law is the stationary contacts'; leave it out with --quick), got 'moving'")
     period, periods, f_max = crosscheck or (lengths.period_s, lengths.periods, CROSSCHECK_F_MAX_HZ)
     out = Path(out_dir) if out_dir is not None else Path("out") / ("default" if short else loaded.name)
     check_outputs(folders=[("--out", out, JOB_FILES + TIME_HISTORY_FILES)])

@@ -60,6 +60,7 @@ class Track:
     fe3d_element_size_m: float | None = None
     fe3d_section_size_m: float | None = None
     fe3d_modes_f_max_hz: float | None = None
+    rail_ends: str = "pinned"
 
     @classmethod
     def from_spec(cls, spec):
@@ -69,7 +70,8 @@ class Track:
 
     @property
     def rail_length_m(self):
-        """Rail length n_pads x spacing: the pads fill the rail periodically (one pad per bay)."""
+        """Rail length n_pads x spacing (a ring's circumference): the pads fill the rail periodically (one pad per
+        bay)."""
         return self.n_pads * self.pad_spacing_m
 
     @property
@@ -82,9 +84,10 @@ class Track:
 
         Vertical dashpots to the slab at ``end_damper_spacing_m`` within ``end_damper_zone_m`` of each end,
         graded quadratically from ``end_damper_max_N_s_m`` at the end to 0 at the zone's inner edge (a
-        smooth grading keeps the zone itself from reflecting). Empty without a zone.
+        smooth grading keeps the zone itself from reflecting). Empty without a zone, and on a ring rail
+        (``rail_ends`` "periodic": no ends).
         """
-        if self.end_damper_zone_m <= 0 or self.end_damper_max_N_s_m <= 0:
+        if self.end_damper_zone_m <= 0 or self.end_damper_max_N_s_m <= 0 or self.rail_ends == "periodic":
             return np.zeros(0), np.zeros(0)
         inset = np.arange(self.end_damper_spacing_m / 2, self.end_damper_zone_m, self.end_damper_spacing_m)
         grade = self.end_damper_max_N_s_m * (1 - inset / self.end_damper_zone_m) ** 2
@@ -280,7 +283,8 @@ def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positi
     flexibility of its discarded modes under the pad reactions). Both have ends that hold the rail
     vertically and leave it free to rotate; with the pads filling
     the rail periodically their modes couple through the pads only within small groups of axial
-    orders, which the frequency solver exploits.
+    orders, which the frequency solver exploits. With ``track.rail_ends = "periodic"`` the solid and beam rails
+    are rings of the rail's length instead (`cvts_mbs.spec.TrackFile`).
     """
     from .modal.beam import beam_rail_basis
     from .modal.cache import cached_basis
@@ -296,18 +300,22 @@ def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positi
         inputs = dict(profile=scenario.rail, section_size_m=track.rail_section_size_m,
                       f_max_hz=track.rail_modes_f_max_hz, half=True, output_positions_m=positions,
                       pad_stations=track.pad_stations, **common)
+        if track.rail_ends != "pinned":         # (the pinned rail's inputs, and so its cache key, as before)
+            inputs["ends"] = track.rail_ends
         builder = waveguide_rail_basis
     elif scenario.rail_model == "fe3d":
         missing = [key for key in FE3D_TRACK_KEYS if getattr(track, key) is None]
         if missing:
             raise InputError(f"{track.name}: {missing[0]}: required for rail_model = 'fe3d'")
+        if track.rail_ends != "pinned":
+            raise InputError(f"{track.name}: rail_ends: must be 'pinned' for rail_model = 'fe3d', got {track.rail_ends!r}")
         inputs = dict(profile=scenario.rail, element_size_m=track.fe3d_element_size_m,
                       section_size_m=track.fe3d_section_size_m, f_max_hz=track.fe3d_modes_f_max_hz,
                       pad_stations=track.pad_stations, output_positions_m=positions,
                       contact_lateral_offset_m=scenario.spec.contact.lateral_offset_m, **common)
         builder = track_rail_basis
     else:
-        inputs = dict(profile=scenario.rail, ends="pinned", element_size_m=track.rail_element_size_m,
+        inputs = dict(profile=scenario.rail, ends=track.rail_ends, element_size_m=track.rail_element_size_m,
                       f_max_hz=track.beam_rail_modes_f_max_hz, planes=["vertical"], pad_residual=True, **common)
         builder = beam_rail_basis
     return cached_basis(builder, inputs, cache_dir, depends_on=rail_model_files(scenario))

@@ -38,6 +38,10 @@ from .errors import InputError
 RAIL_MODELS = ("solid", "beam", "fe3d")
 #: Rail models whose contacts may lie off the rail's centre line (``contact.lateral_offset_m``).
 LATERAL_RAIL_MODELS = ("fe3d",)
+#: The rail's ends (``track.rail_ends``): pinned with the track file's end dampers, or none (a ring rail).
+RAIL_ENDS = ("pinned", "periodic")
+#: Rail models that can be closed into a ring (``track.rail_ends = "periodic"``).
+RING_RAIL_MODELS = ("solid", "beam")
 WHEELSET_MODELS = ("elastic", "rigid")
 SUPPORTS = ("surface", "point")
 #: Time-domain engines (`cvts_mbs.solvers.time_domain.simulate`): the co-simulation first (the default).
@@ -392,7 +396,16 @@ def read_vehicle(reference):
 
 
 class TrackFile(ModelFile):
-    """``models/tracks``: discretely supported rails on a rigid slab."""
+    """``models/tracks``: discretely supported rails on a rigid slab.
+
+    ``rail_ends``: "pinned" (the default: a straight rail of n_pads bays with pinned ends and the graded end
+    dampers of the ``end_damper_*`` keys) or "periodic" (a ring rail of circumference n_pads x pad_spacing_m that
+    moving contacts circle, so that a run's cost does not grow with the distance; no ends, so no end dampers: those
+    keys do not apply; rail models of `RING_RAIL_MODELS`). Pinned is the default because the ring's waves come
+    round: the mid-span receptance of a ring of the default 48 bays is off the infinite track's by up to 15 % at
+    500-1500 Hz, of 96 bays by 1.1 %, of 192 bays by 0.01 % (validation/REPORT.md section 9), while the 48-bay
+    pinned rail with its dampers is within 1 dB per third-octave band of the 96-bay one (tests/test_track_ends.py).
+    A ring for long runs needs >= 96 bays."""
 
     name: str
     pad_element: Annotated[ElementFile, _reference("element", read_element)]
@@ -411,6 +424,7 @@ class TrackFile(ModelFile):
     fe3d_element_size_m: Positive | None = None
     fe3d_section_size_m: Positive | None = None
     fe3d_modes_f_max_hz: Positive | None = None
+    rail_ends: Literal[RAIL_ENDS] = "pinned"
 
 
 def read_track(reference):
@@ -534,6 +548,14 @@ class ModelSpec(ModelFile):
         if abs(offset) >= self.rail.section.head_width_m / 2:
             raise rule_error("field", f"contact.lateral_offset_m: must lie within the rail head "
                                       f"(|offset| < {self.rail.section.head_width_m / 2:g} m), got {offset!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _ring_rail(self):
+        if self.track.rail_ends == "periodic" and self.options.rail_model not in RING_RAIL_MODELS:
+            raise rule_error("field", f"track.rail_ends: 'periodic' needs options.rail_model = "
+                                      f"{' or '.join(map(repr, RING_RAIL_MODELS))} (a ring rail), got "
+                                      f"{self.options.rail_model!r}")
         return self
 
     @model_validator(mode="after")

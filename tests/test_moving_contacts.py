@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cvts_mbs.errors import InputError
+from cvts_mbs.errors import InputError, SolverError
 from cvts_mbs.excitation.defects import load_defects
 from cvts_mbs.model import build_model, load_scenario, rail_weight_per_pad_N, static_equilibrium
 from cvts_mbs.simulation import random_profile
@@ -213,6 +213,29 @@ def test_bad_contacts_values_give_one_line_errors_naming_the_key(beam_point):
         simulate(beam_point, 0.1, STEP, progress=False, contacts="moving")
     with pytest.raises(InputError, match=r"^contact: 'linear' needs contacts = 'stationary'"):
         simulate(beam_point, 0.001, STEP, progress=False, contacts="moving", contact="linear")
+
+
+def test_moving_contacts_with_the_linearised_contact_law_are_refused_before_any_model_is_built(tmp_path, monkeypatch):
+    """The linearised Hertz law (``contact="linear"``, the frequency solver's and the linear cross-check's) is the
+    stationary contacts': `simulate` refuses it with moving contacts (`test_bad_contacts_values_give_one_line_errors
+    _naming_the_key`), and the main job, whose cross-check runs it, refuses a scenario with ``running.contacts =
+    "moving"`` in one line naming the key before it builds the model or writes a file (with --quick it goes on)."""
+    import cvts_mbs.simulation
+    from cvts_mbs.main_job import run_main_job
+
+    def no_model(*args, **kwargs):
+        raise AssertionError("the model was built")
+
+    monkeypatch.setattr(cvts_mbs.simulation, "build_model", no_model)
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match=r"^running\.contacts: must be 'stationary' for the linear cross-check .*--quick"
+                                         r"\), got 'moving'$"):
+        run_main_job("refined_300kmh", out, rail="beam", support="point", duration_s=0.2,
+                     overrides={"running.contacts": "moving"}, progress=False, echo=lambda line: None)
+    assert not out.exists()
+    with pytest.raises(SolverError, match="stage modes failed: the model was built"):
+        run_main_job("refined_300kmh", tmp_path / "quick", rail="beam", support="point", duration_s=0.2, quick=True,
+                     overrides={"running.contacts": "moving"}, progress=False, echo=lambda line: None)
 
 
 def test_the_scenario_key_and_the_command_line_select_the_moving_contacts(tmp_path):

@@ -221,3 +221,70 @@ def test_waveguide_ring_basis_blocks_rows_and_uniform_residual(section):
     assert np.isclose(residual[0], ring_terms.sum(), rtol=1e-12)          # t_0 + sum_n t_n (sin^2 + cos^2)
     with pytest.raises(InputError, match="residual_near_field: 'include' needs ends 'pinned'"):
         ring.residual_flexibility([0.5], near_field="include")
+
+
+# ------------------------------------------------------------------------------------------------
+# the ring as a scenario option: track.rail_ends = "periodic"
+
+STEP = 4e-5                  # s: resolves the small models' 2.5 kHz modes (as tests/test_moving_contacts.py)
+#: Max |ring / infinite - 1| of the mid-span driving-point receptance, 10-5000 Hz, of the rings of 96 and 48 bays
+#: on the scenario's pads (validation/REPORT.md section 9, `validation/wave_arrival.py`).
+RING_END_EFFECT = {96: 0.0113, 48: 0.155}
+
+
+def ring_scenario(n_pads, rail_ends, **overrides):
+    """The refined scenario on a beam rail on point pads of ``n_pads`` bays, rail and wheelset modes to 2.5 kHz."""
+    import dataclasses
+
+    from cvts_mbs.model import load_scenario
+
+    scenario = load_scenario("refined_300kmh", rail_model="beam", support="point",
+                             **{"track.n_pads": n_pads, "track.rail_ends": rail_ends}, **overrides)
+    track = dataclasses.replace(scenario.track, beam_rail_modes_f_max_hz=2500.0, rail_modes_f_max_hz=2500.0)
+    return dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2500.0)
+
+
+@pytest.mark.slow
+def test_moving_contacts_on_a_ring_rail_equal_the_long_pinned_rail(tmp_path):
+    """Moving contacts at 300 km/h under the German spectrum, 0.03 s: a ring of 96 bays (60.5 m) against a pinned
+    rail of 144 bays (90.7 m, its end dampers), beam rail on point pads, the same profile. The pinned rail is the
+    infinite track over the run: its ends are >= 35.2 m from the wheels, so a reflection needs >= 70.4 - V T =
+    67.9 m of travel, 31.5 ms at the bending waves' highest group velocity (2156 m/s, REPORT section 9). On the
+    ring the waves come round (40.1 m from wheelset 1 to wheelset 4 behind it: 18.6 ms), so the runs differ by
+    the ring's end effect: its receptance is off the infinite track's by at most 1.13 % (96 bays), and with
+    F = -r / (alpha_wheel + alpha_contact + alpha_rail) the force by at most about as much, which by Parseval
+    bounds the rms of the force difference relative to the rms of the dynamic force (measured 0.16 %; the
+    floor of the two bases' different modes, a 192-bay ring, 0.08 %). The ring of 48 bays (15 % off) fails
+    the same bound (measured 2.0 %). The ring has no end dampers, and its wheels' path is not bounded."""
+    from cvts_mbs.model import build_model
+    from cvts_mbs.simulation import random_profile
+    from cvts_mbs.solvers.moving import MovingContacts
+    from cvts_mbs.solvers.time_domain import simulate
+
+    duration = 0.03
+    models = {name: build_model(ring_scenario(n, ends), cache_dir=tmp_path)
+              for name, n, ends in (("pinned", 144, "pinned"), ("ring_96", 96, "periodic"), ("ring_48", 48, "periodic"))}
+    assert models["pinned"].groups["end_dampers"].n_elements > 0
+    assert models["ring_96"].groups["end_dampers"].n_elements == models["ring_48"].groups["end_dampers"].n_elements == 0
+    ring = MovingContacts(models["ring_48"], 10.0, STEP)          # 833 m: 27 laps of the 30 m ring
+    assert np.allclose(ring.rail_positions_m(10.0), np.mod(ring.positions_m(10.0), 48 * 0.63))
+    profile = random_profile(models["pinned"], duration, seed=1)
+    forces = {name: simulate(model, duration, STEP, profile=profile, progress=False, friction=False,
+                             contacts="moving").force["wheel_rail"] for name, model in models.items()}
+    reference = forces["pinned"]
+    dynamic = np.sqrt(np.mean((reference - reference[0]) ** 2))
+    assert dynamic > 1e3
+    differences = {name: np.sqrt(np.mean((forces[name] - reference) ** 2)) / dynamic for name in ("ring_96", "ring_48")}
+    assert differences["ring_96"] < RING_END_EFFECT[96]
+    assert differences["ring_48"] > RING_END_EFFECT[96]
+
+
+def test_the_ring_rail_key_gives_one_line_errors():
+    """``track.rail_ends``: one of pinned, periodic; a ring for the solid and beam rails only (fe3d: pinned)."""
+    from cvts_mbs.spec import load_spec
+
+    with pytest.raises(InputError, match=r"^track\.rail_ends: must be one of pinned, periodic; got 'ring'"):
+        load_spec("refined_300kmh", **{"track.rail_ends": "ring"})
+    with pytest.raises(InputError, match=r"^track\.rail_ends: 'periodic' needs options\.rail_model = 'solid' or "
+                                         r"'beam' \(a ring rail\), got 'fe3d'$"):
+        load_spec("refined_300kmh", rail_model="fe3d", **{"track.rail_ends": "periodic"})

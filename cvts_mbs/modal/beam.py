@@ -36,8 +36,19 @@ _GAUSS_XI, _GAUSS_WEIGHT = (lambda p, w: ((p + 1) / 2, w / 2))(*np.polynomial.le
 #: K - sigma M stays regular.
 _SHIFT_RAD2_S2 = -(2 * np.pi * 1.0) ** 2
 
-#: A supplied rigid mode's eigenvalue must lie below this fraction of the first elastic one.
+#: A supplied rigid mode's eigenvalue must lie below this fraction of the first elastic one, or below the
+#: eigensolver's round-off (`eigenvalue_roundoff`).
 _RIGID_TOLERANCE = 1e-8
+
+#: The eigensolver's round-off in omega^2 relative to ||K||_F / ||M||_F (measured 5e-17 for the zero mode of beam
+#: rings of 48-192 bays, where it exceeds 1e-8 of the first elastic omega^2 from 96 bays on).
+_EIGEN_ROUNDOFF = 1e-14
+
+
+def eigenvalue_roundoff(stiffness, mass):
+    """Absolute round-off level of the eigenvalues omega^2 of ``K phi = omega^2 M phi``, (rad/s)^2: `_EIGEN_ROUNDOFF`
+    times ||K||_F / ||M||_F."""
+    return _EIGEN_ROUNDOFF * scipy.sparse.linalg.norm(stiffness) / scipy.sparse.linalg.norm(mass)
 
 #: "periodic": a ring rail, the end x = L joined to x = 0 (a closed rail that a vehicle can circle).
 END_CONDITIONS = ("fixed", "free", "pinned", "periodic")
@@ -240,7 +251,7 @@ def lowest_modes(stiffness, mass, n_modes=None, f_max_hz=None, rigid_modes=None)
     rigid_modes : (n, r) mass-orthonormal basis of the null space of K, or None; it replaces the
         eigensolver's (arbitrarily mixed) zero modes so that rigid modes are reproducible, and their
         omega^2 is set to 0 (after checking that the solver found r modes with omega^2 below
-        1e-8 of the first elastic one, else `SolverError`)
+        1e-8 of the first elastic one or below the round-off, `eigenvalue_roundoff`, else `SolverError`)
 
     Returns
     -------
@@ -259,7 +270,7 @@ def lowest_modes(stiffness, mass, n_modes=None, f_max_hz=None, rigid_modes=None)
         r = min(rigid_modes.shape[1], modes.shape[1])
         # scale: the first elastic eigenvalue, else an estimate of the largest one
         scale = omega2[r] if omega2.size > r else scipy.sparse.linalg.norm(stiffness) / scipy.sparse.linalg.norm(mass)
-        if np.any(np.abs(omega2[:r]) > _RIGID_TOLERANCE * scale):
+        if np.any(np.abs(omega2[:r]) > max(_RIGID_TOLERANCE * scale, eigenvalue_roundoff(stiffness, mass))):
             raise SolverError(f"rigid_modes: the model has fewer than {r} zero modes "
                               f"(lowest omega^2 {omega2[:r].tolist()} vs {scale:.3g})")
         modes[:, :r] = rigid_modes[:, :r]
@@ -638,16 +649,17 @@ def _pad_residual_vectors(model, modes, pad_sets, tolerance=1e-8):
     return omega2[order], full
 
 
-def _ring_pairs_in_phase(omega2, modes, tolerance=1e-8):
+def _ring_pairs_in_phase(omega2, modes, tolerance=1e-8, roundoff=0.0):
     """Rotate each degenerate pair of ring modes (DOFs (w, psi) per node, node 0 at x = 0) to the sine and
     cosine phases: the FE ring is circulant, so a pair spans w = cos(k x_j + phi); the rotation makes the
     first w(0) = 0 (w ~ sin k x) and the second the cosine. Pads placed symmetrically about x = 0 then
     couple the sine and the cosine modes in separate blocks. Pairs: consecutive omega^2 within
-    ``tolerance`` (relative). Each mode's largest entry is made positive again."""
+    ``tolerance`` (relative) or ``roundoff`` ((rad/s)^2, `eigenvalue_roundoff`: a long ring's lowest pairs
+    differ by it). Each mode's largest entry is made positive again."""
     modes = modes.copy()
     j = 0
     while j < omega2.size - 1:
-        if omega2[j] > 0 and abs(omega2[j + 1] - omega2[j]) <= tolerance * omega2[j]:
+        if omega2[j] > 0 and abs(omega2[j + 1] - omega2[j]) <= max(tolerance * omega2[j], roundoff):
             angle = math.atan2(modes[0, j], modes[0, j + 1])       # cos(a) m_j - sin(a) m_j+1 has w(0) = 0
             first, second = modes[:, j].copy(), modes[:, j + 1].copy()
             modes[:, j] = math.cos(angle) * first - math.sin(angle) * second
@@ -742,7 +754,7 @@ def beam_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m=
         request = None if n_modes is None else min(n_modes, free.size)
         omega2, modes = lowest_modes(stiffness, mass, request, f_max_hz, rigid_modes=rigid)
         if ends == "periodic":
-            modes = _ring_pairs_in_phase(omega2, modes)
+            modes = _ring_pairs_in_phase(omega2, modes, roundoff=eigenvalue_roundoff(stiffness, mass))
         full = np.zeros((model.stiffness.shape[0], omega2.size))
         full[free] = modes
         modes_all.append(full)

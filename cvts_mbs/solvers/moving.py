@@ -9,6 +9,10 @@ shape functions). The irregularity is a function of the rail position: the wheel
 at s = s_0 + x_j(t) - x_00 (`cvts_mbs.solvers.time_domain.contact_inputs`), the same input as the stationary
 contacts' s_0 + V t - lag_j, so that the two differ only by where the rail is loaded.
 
+On a ring rail (``track.rail_ends = "periodic"``) the wheels circle it: the rows are taken at x_j(t) modulo the
+ring's length, the path is not bounded, and a run's cost does not grow with the distance (the irregularity and the
+defects stay functions of the distance travelled, s above, not of the position on the ring).
+
 The run starts from the static equilibrium with these exact rows and residuals at x_j0 (`model`): the
 model's own contact rows are the basis' spline through its stored nodes (`contact_shapes`), which differ from
 the exact rows between the nodes.
@@ -35,14 +39,14 @@ class MovingContacts:
     Parameters
     ----------
     model : CoupledModel
-    duration_s : the run's simulated time, s: the wheels' path must stay on the rail and out of its end
-        zones (the dampers), or InputError naming ``duration_s``
+    duration_s : the run's simulated time, s: on a pinned rail the wheels' path must stay on the rail and out of
+        its end zones (the dampers), or InputError naming ``duration_s``; on a ring any
     step_s, samples_per_step : the time step, s, and the times per step at which the engines ask for the rows
         (RK4: 2, its half-step stages): the sample grid, on which they are evaluated in chunks
 
     Attributes
     ----------
-    start_m : (4,) x_j0, m; ``speed_m_s`` V, m/s
+    start_m : (4,) x_j0, m; ``speed_m_s`` V, m/s; ``ring_m`` the ring's circumference, m, or None (pinned ends)
     model : the model with its contacts' rail rows and series compliance exact at x_j0 (the run's model: its
         static equilibrium is the start)
     """
@@ -52,9 +56,10 @@ class MovingContacts:
         self.start_m = np.array(model.contact_positions_m, dtype=float)
         self.speed_m_s = float(model.scenario.speed_m_s)
         track = model.scenario.track
+        self.ring_m = track.rail_length_m if track.rail_ends == "periodic" else None
         travel = self.speed_m_s * float(duration_s)
         end = track.rail_length_m - max(track.end_damper_zone_m, track.pad_spacing_m)
-        if self.start_m.max() + travel > end * (1 + 1e-12):
+        if self.ring_m is None and self.start_m.max() + travel > end * (1 + 1e-12):
             raise InputError(f"duration_s: moving contacts travel {travel:.4g} m in {duration_s:g} s at "
                              f"{self.speed_m_s:.4g} m/s, but the leading wheel has {end - self.start_m.max():.4g} m "
                              f"left before the rail's end zone ({track.rail_length_m:g} m rail); shorten the run or "
@@ -82,8 +87,14 @@ class MovingContacts:
         return moved
 
     def positions_m(self, t):
-        """(4,) x_j(t) of wheelsets 1-4 at time t (s), or (n_t, 4) at times (n_t,), m."""
+        """(4,) x_j(t) of wheelsets 1-4 at time t (s), or (n_t, 4) at times (n_t,), m: the distance along the rail
+        from its x = 0 (on a ring not wrapped; `rail_positions_m` is where on the ring)."""
         return self.start_m + self.speed_m_s * np.asarray(t, dtype=float)[..., None]
+
+    def rail_positions_m(self, t):
+        """`positions_m` on the rail: on a ring modulo its circumference, in [0, L), m."""
+        x = self.positions_m(t)
+        return x if self.ring_m is None else np.mod(x, self.ring_m)
 
     def _sample(self, t):
         """(chunk, row) of time t on the sample grid (`SAMPLES_PER_CHUNK` samples per chunk), or None off it."""
@@ -98,7 +109,7 @@ class MovingContacts:
         positions are known in advance), and its section points' rows, filled on demand; the last two chunks kept."""
         if number not in self._chunks:
             times = (number * SAMPLES_PER_CHUNK + np.arange(SAMPLES_PER_CHUNK)) * self.sample_s
-            x = self.positions_m(times)
+            x = self.rail_positions_m(times)
             if len(self._chunks) >= 2:          # the engines ask for the next step while the recorder has this one
                 del self._chunks[min(self._chunks)]
             self._chunks[number] = {"x": x, "rows": self.rail.rows_at(x.ravel()).reshape(x.shape + (-1,)),
@@ -115,7 +126,7 @@ class MovingContacts:
         evaluated for `SAMPLES_PER_CHUNK` samples at once (`ModalBasis.rows_at`, `residual_at`), else alone."""
         sample = self._sample(t)
         if sample is None:
-            x = self.positions_m(t)
+            x = self.rail_positions_m(t)
             return self.rail.rows_at(x), self._residual(x)
         chunk = self._chunk(sample[0])
         return chunk["rows"][sample[1]], chunk["residual"][sample[1]]
@@ -141,7 +152,7 @@ class MovingContacts:
             return self.at(t)[0][0]
         sample = self._sample(t)
         if sample is None:
-            return self.rail.rows_at(self.positions_m(t)[:1], point=point)[0]
+            return self.rail.rows_at(self.rail_positions_m(t)[:1], point=point)[0]
         chunk = self._chunk(sample[0])
         if point not in chunk["sections"]:
             chunk["sections"][point] = self.rail.rows_at(chunk["x"][:, 0], point=point)
