@@ -10,7 +10,8 @@ import pytest
 
 from cvts_mbs.errors import InputError, SolverError
 from cvts_mbs.excitation.defects import load_defects
-from cvts_mbs.model import build_model, load_scenario, rail_weight_per_pad_N, static_equilibrium
+from cvts_mbs.model import (build_model, load_scenario, rail_weight_per_pad_N, static_equilibrium,
+                            static_stiffness_matrix)
 from cvts_mbs.simulation import random_profile
 from cvts_mbs.solvers.moving import MovingContacts
 from cvts_mbs.solvers.time_domain import profile_origin_m, simulate
@@ -28,6 +29,16 @@ def small_scenario(rail="beam", support="point", **overrides):
     scenario = load_scenario("refined_300kmh", rail_model=rail, support=support, **overrides)
     track = dataclasses.replace(scenario.track, beam_rail_modes_f_max_hz=2500.0, rail_modes_f_max_hz=2500.0)
     return dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2500.0)
+
+
+def elastic_pads_scenario(rail="beam", support="point", speed_m_s=1.0):
+    """`small_scenario` with the pads made purely elastic (the Zener law with c = a b (1 + 1e-9), the law's limit
+    c/a > b: K*(omega) = b to 1e-9 at every frequency) at ``speed_m_s`` (m/s): quasi-static runs against static
+    solutions."""
+    zener = load_scenario("refined_300kmh").track.pad.zener
+    a, b = float(np.ravel(zener.a)[0]), float(np.ravel(zener.b)[0])
+    scenario = small_scenario(rail, support, **{"track.pad_element.fractional_zener.c_N_s_alpha_m": a * b * (1 + 1e-9)})
+    return dataclasses.replace(scenario, speed_m_s=speed_m_s)
 
 
 @pytest.fixture(scope="module")
@@ -153,10 +164,8 @@ def test_rail_deflection_at_1_m_s_is_the_static_influence_of_the_exact_track(cac
     residual flexibility's terms between the contacts, which the contact law leaves out: 5.1e-4 of the
     compliance between a bogie's wheels and 1.3e-4 more from the other bogie in the basis' stored residual
     matrix; the pinned ends 5 m away, ~4e-5; the quasi-static motion's inertia)."""
-    zener = load_scenario("refined_300kmh").track.pad.zener
-    a, b = float(np.ravel(zener.a)[0]), float(np.ravel(zener.b)[0])
-    scenario = small_scenario(**{"track.pad_element.fractional_zener.c_N_s_alpha_m": a * b * (1 + 1e-9)})
-    model = build_model(dataclasses.replace(scenario, speed_m_s=1.0), cache_dir=cache)
+    model = build_model(elastic_pads_scenario(), cache_dir=cache)
+    b = float(np.ravel(model.scenario.track.pad.zener.b)[0])
     run = simulate(model, 0.35, STEP, progress=False, friction=False, newton_tolerances=TIGHT, contacts="moving",
                    record_every=250)
     assert run.status == "completed"
@@ -178,6 +187,35 @@ def test_rail_deflection_at_1_m_s_is_the_static_influence_of_the_exact_track(cac
     # the wheels' positions in the bay cover the pad, quarter and mid-span
     reach = np.minimum(np.concatenate(phases), track.pad_spacing_m - np.concatenate(phases))
     assert reach.min() < 0.05 and reach.max() > 0.27
+
+
+def test_the_solid_rails_section_points_follow_the_moving_contacts(cache):
+    """Solid (waveguide) rail on elastic surface pads, no friction, a smooth track, 1 m/s over 0.3 s: the five
+    recorded section points of rail 0 under wheelset 1 (``rail_railhead_edge`` ... ``rail_foot_edge``) are the rail
+    field at the contact's position x_1(t) = x_10 + V t: they equal that point's row at x_1(t) times the rail's
+    quasi-static state under the recorded wheel-rail forces at x_j(t), solved from the track alone
+    (K_rail q = g - R(x)^T P with the pads' static stiffness; not the run's state), to 1e-3 (measured 2.8e-4: the
+    quasi-static motion's inertia). The same rows at the start x_10 would be 5 % off by the end (0.3 m travelled)."""
+    model = build_model(elastic_pads_scenario("solid", "surface"), cache_dir=cache)
+    duration = 0.3
+    run = simulate(model, duration, STEP, progress=False, friction=False, newton_tolerances=TIGHT, contacts="moving",
+                   record_every=250)
+    assert run.status == "completed"
+    points = [name[len("rail_"):] for name in run.displacement if name.startswith("rail_") and name != "rail_contact"]
+    assert len(points) == 5
+    moving = MovingContacts(model, duration, STEP)
+    rail = model.blocks["rail_0"]
+    stiffness = static_stiffness_matrix(model, np.zeros(8))[rail, rail].toarray()
+    errors, at_start = [], []
+    for row, t in enumerate(run.time_s):
+        x = moving.positions_m(t)
+        q = np.linalg.solve(stiffness, model.gravity[rail] - model.rail.rows_at(x).T @ run.force["wheel_rail"][row, 0::2])
+        for point in points:
+            expected = model.rail.rows_at(x[:1], point=point)[0] @ q
+            errors.append(run.displacement[f"rail_{point}"][row, 0] / expected - 1)
+            at_start.append(model.rail.rows_at(moving.start_m[:1], point=point)[0] @ q / expected - 1)
+    assert np.abs(errors).max() < 1e-3
+    assert np.abs(at_start).max() > 0.03
 
 
 def test_support_passing_is_the_largest_line_of_the_force_at_300_km_h(cache):

@@ -253,9 +253,9 @@ def test_moving_contacts_on_a_ring_rail_equal_the_long_pinned_rail(tmp_path):
     ring the waves come round (40.1 m from wheelset 1 to wheelset 4 behind it: 18.6 ms), so the runs differ by
     the ring's end effect: its receptance is off the infinite track's by at most 1.13 % (96 bays), and with
     F = -r / (alpha_wheel + alpha_contact + alpha_rail) the force by at most about as much, which by Parseval
-    bounds the rms of the force difference relative to the rms of the dynamic force (measured 0.16 %; the
-    floor of the two bases' different modes, a 192-bay ring, 0.08 %). The ring of 48 bays (15 % off) fails
-    the same bound (measured 2.0 %). The ring has no end dampers, and its wheels' path is not bounded."""
+    bounds the rms of the force difference relative to the rms of the dynamic force (measured 0.14 %; the
+    floor of the two bases' different modes, a 192-bay ring, 0.05 %). The ring of 48 bays (15 % off) fails
+    the same bound (measured 1.8 %). The ring has no end dampers, and its wheels' path is not bounded."""
     from cvts_mbs.model import build_model
     from cvts_mbs.simulation import random_profile
     from cvts_mbs.solvers.moving import MovingContacts
