@@ -53,9 +53,13 @@ def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False):
     Returns
     -------
     (n_x, n_modes), m/sqrt(kg)
+
+    The harmonic is evaluated once per distinct (k, phi): the section families share the axial orders (the
+    refined rail: 344 of them for 1009 modes).
     """
-    phase = _positions(x_m)[:, None] * np.asarray(wavenumbers_rad_m)[None, :] + np.asarray(phases_rad)[None, :]
-    return np.asarray(amplitudes)[None, :] * (np.cos(phase) if axial else np.sin(phase))
+    harmonics, inverse = np.unique(np.column_stack([wavenumbers_rad_m, phases_rad]), axis=0, return_inverse=True)
+    phase = _positions(x_m)[:, None] * harmonics[None, :, 0] + harmonics[None, :, 1]
+    return np.asarray(amplitudes)[None, :] * (np.cos(phase) if axial else np.sin(phase))[:, inverse.ravel()]
 
 
 def sine_residual(x_m, wavenumbers_rad_m, phases_rad, terms_m_N):
