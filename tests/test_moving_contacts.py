@@ -218,13 +218,20 @@ def test_the_solid_rails_section_points_follow_the_moving_contacts(cache):
     assert np.abs(at_start).max() > 0.03
 
 
-def test_support_passing_is_the_largest_line_of_the_force_at_300_km_h(cache):
-    """Smooth track at 300 km/h, friction off, on a 100-bay rail (0.2 s: 16.7 m of travel): after the start's
-    transient (0.05 s) the wheel-rail force's largest spectral line (Hann window, zero-padded to 0.1 Hz) lies
-    at the support-passing frequency V / d = 132.3 Hz within 1 %."""
+@pytest.fixture(scope="module")
+def smooth_300_km_h(cache):
+    """Smooth track at 300 km/h, friction off, moving contacts on a 100-bay rail (0.2 s: 16.7 m of travel): the
+    model and its run."""
     model = build_model(small_scenario(**{"track.n_pads": 100}), cache_dir=cache)
     run = simulate(model, 0.2, STEP, progress=False, friction=False, contacts="moving")
     assert run.status == "completed"
+    return model, run
+
+
+def test_support_passing_is_the_largest_line_of_the_force_at_300_km_h(smooth_300_km_h):
+    """`smooth_300_km_h`: after the start's transient (0.05 s) the wheel-rail force's largest spectral line (Hann
+    window, zero-padded to 0.1 Hz) lies at the support-passing frequency V / d = 132.3 Hz within 1 %."""
+    model, run = smooth_300_km_h
     kept = run.time_s >= 0.05
     force = run.force["wheel_rail"][kept, 0]
     assert np.ptp(force) > 10.0
@@ -234,6 +241,55 @@ def test_support_passing_is_the_largest_line_of_the_force_at_300_km_h(cache):
     freq = np.fft.rfftfreq(n_fft, STEP)
     passing = model.scenario.speed_m_s / model.scenario.track.pad_spacing_m
     assert freq[np.argmax(spectrum)] == pytest.approx(passing, rel=0.01)
+
+
+def test_the_support_passing_force_follows_the_tracks_receptance_variation_over_a_bay(smooth_300_km_h):
+    """`smooth_300_km_h`: the amplitude of each wheel-rail force's line at V / d (least squares over t >= 0.05 s)
+    against an independent estimate from the exact track. The wheel's static load W rolling over the pads sees the
+    rail's deflection under a moving unit load vary over a bay, w(t) = sum_n c_n e^(i n 2 pi V t / d)
+    (`moving_load_harmonics`: Timoshenko rail on the pads' FD law, exact; at 300 km/h |c_1| is 1.64 times the
+    static influence line's, the pads' stiffening at the passage's frequencies): for the wheel this is an
+    irregularity of amplitude r = 2 W |c_1| (Wu & Thompson's equivalent roughness of parametric excitation), and
+    the force line is P = r / |alpha_wheel + alpha_Hertz + alpha_rail| at omega = 2 pi V / d, with alpha_wheel the
+    wheelset's receptance at a wheel under both wheels' loads (modal sum of its basis, free-free: the primary
+    suspension's |K*| = 1.2 MN/m there is 0.2 % of the wheelset's dynamic stiffness), alpha_Hertz = (2/3) G W^(-1/3)
+    and alpha_rail the exact track's driving-point receptance (`PeriodicRail`, mean over a bay). Left out: the
+    other wheels' forces through the rail (the bogie's other wheel 2.4 m away: transfer receptance 4.4 % of the
+    driving point's, up to ~5 % of P; the other bogie's < 1e-8) and the load's motion in alpha_rail (V / c = 0.16
+    at the bending waves' phase speed there). Within 10 % (measured -1.8 to -3.1 %); the quasi-static estimate
+    (the static influence line, 1.77 % between pad and mid-span, with the pads' static stiffness) is 37 % low
+    (measured / it = 1.58-1.60), which the test also asserts (> 1.3)."""
+    from cvts_mbs.track.influence import moving_load_harmonics, static_influence_line
+
+    model, run = smooth_300_km_h
+    scenario, track = model.scenario, model.scenario.track
+    frequency = scenario.speed_m_s / track.pad_spacing_m
+    omega = 2 * np.pi * frequency
+    kept = run.time_s >= 0.05
+    t = run.time_s[kept]
+    basis = np.column_stack([np.ones(t.size), t, np.cos(omega * t), np.sin(omega * t), np.cos(2 * omega * t),
+                             np.sin(2 * omega * t)])
+    coefficients = np.linalg.lstsq(basis, run.force["wheel_rail"][kept], rcond=None)[0]
+    measured = np.hypot(coefficients[2], coefficients[3])                               # (8,) N
+
+    beam = TimoshenkoBeam.from_rail(scenario.rail, loss_factor=2 * track.rail_damping_ratio)
+    pads = track.pad.zener
+    c1 = moving_load_harmonics(beam, track.pad_spacing_m, pads.complex_stiffness, scenario.speed_m_s)[0]
+    rail = PeriodicRail(beam, [frequency], track.pad_spacing_m, pads.complex_stiffness)
+    bay = np.linspace(0.0, track.pad_spacing_m, 16, endpoint=False)
+    alpha_rail = np.mean([rail.receptance(x, [x])[0, 0] for x in bay])
+    wheels = model.wheelset.shapes_at("wheels")                                          # (2, n_w), right, left
+    damping = scenario.spec.vehicle.wheelset.axle.modal_damping_ratio
+    modal = model.wheelset.omega_rad_s
+    alpha_wheel = np.sum(wheels[0] * (wheels[0] + wheels[1])
+                         / (modal**2 - omega**2 + 2j * damping * modal * omega))
+    load = static_equilibrium(model).wheel_loads_N
+    alpha_hertz = 2 / 3 * scenario.hertz_coefficient_m_N * load ** (-1 / 3)
+    expected = 2 * load * abs(c1) / np.abs(alpha_wheel + alpha_hertz + alpha_rail)
+    assert np.abs(measured / expected - 1).max() < 0.10
+    static = static_influence_line(beam, track.pad_spacing_m, float(np.ravel(pads.b)[0]), bay)
+    quasi_static = 2 * load * np.abs(np.fft.fft(static)[1] / bay.size) / np.abs(alpha_wheel + alpha_hertz + alpha_rail)
+    assert np.all(measured / quasi_static - 1 > 0.3)
 
 
 # ----------------------------------------------------------------------------------------------

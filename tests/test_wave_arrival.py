@@ -7,7 +7,7 @@ import pytest
 from cvts_mbs import InputError
 from cvts_mbs.modal.beam import beam_rail_basis, beam_rail_matrices
 from cvts_mbs.track.dynamic_stiffness import PeriodicRail, TimoshenkoBeam
-from cvts_mbs.track.influence import static_influence_line
+from cvts_mbs.track.influence import moving_load_harmonics, static_influence_line
 from cvts_mbs.track.wave_speed import earliest_arrival_s, free_rail_group_velocity, periodic_rail_group_velocity
 
 SPACING, PAD_N_M = 0.63, 2.25e7           # slab-track bay and a static pad stiffness of its order, N/m
@@ -49,6 +49,22 @@ def test_influence_line_is_periodic_and_even_and_matches_the_dynamic_limit():
     assert np.allclose(line[:n], line[n:2 * n], rtol=1e-12) and np.allclose(line[:n], line[2 * n:], rtol=1e-10)
     near_static = PeriodicRail(rail(), [1e-3], SPACING, PAD_N_M).receptance(SPACING / 2, [SPACING / 2])[0, 0]
     assert np.isclose(near_static.real, line[3], rtol=1e-9)
+
+
+def test_moving_load_harmonics_tend_to_the_static_influence_line():
+    """A unit load moving at 0.5 m/s (V / c ~ 1e-3 of the rail's slowest bending wave on these pads): the harmonics
+    n = 1, 2 of the deflection under it, from the wavenumber integral of `moving_load_harmonics`, are the Fourier
+    coefficients of the static influence line from the bay transfer matrices (`static_influence_line`, 256
+    samples per bay), to 1e-4 of c_1 in their real parts (measured 3e-6 and 2e-5); their imaginary parts (1.7 % of
+    c_1) are the rail's hysteretic loss at omega -> 0, sign(omega) eta, which the static line leaves out."""
+    beam = rail(loss_factor=0.02)
+    bay = np.linspace(0.0, SPACING, 256, endpoint=False)
+    series = np.fft.fft(static_influence_line(beam, SPACING, PAD_N_M, bay))[1:3] / bay.size
+    moving = moving_load_harmonics(beam, SPACING, PAD_N_M, 0.5, orders=(1, 2))
+    assert np.abs(moving.real - series.real).max() < 1e-4 * np.abs(series[0])
+    assert np.abs(moving.imag).max() < 0.03 * np.abs(series[0])
+    with pytest.raises(InputError, match="orders: the mean"):
+        moving_load_harmonics(beam, SPACING, PAD_N_M, 0.5, orders=(0, 1))
 
 
 def test_free_rail_group_velocity_closed_form_and_limits():
