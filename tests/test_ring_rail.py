@@ -279,6 +279,26 @@ def test_moving_contacts_on_a_ring_rail_equal_the_long_pinned_rail(tmp_path):
     assert differences["ring_48"] > RING_END_EFFECT[96]
 
 
+def test_moving_contacts_circle_the_ring_past_its_end(tmp_path):
+    """The 48-bay ring (30.2 m): 0.08 s at 300 km/h (6.7 m) takes wheelset 1 past x = L after 59 ms, which the
+    pinned rail of the same length refuses (its end zone); the run completes, and the force stays smooth across
+    the wrap (its step changes there below the largest after the start's transient)."""
+    from cvts_mbs.model import build_model
+    from cvts_mbs.solvers.time_domain import simulate
+
+    ring = build_model(ring_scenario(48, "periodic"), cache_dir=tmp_path)
+    pinned = build_model(ring_scenario(48, "pinned"), cache_dir=tmp_path)
+    with pytest.raises(InputError, match=r"^duration_s: moving contacts travel 6\.667 m in 0\.08 s"):
+        simulate(pinned, 0.08, STEP, progress=False, contacts="moving")
+    run = simulate(ring, 0.08, STEP, progress=False, friction=False, contacts="moving")
+    assert run.status == "completed"
+    wrap = (ring.scenario.track.rail_length_m - ring.contact_positions_m[0]) / ring.scenario.speed_m_s
+    assert 0.03 < wrap < 0.08
+    change = np.abs(np.diff(run.force["wheel_rail"][:, 0]))
+    at_wrap = change[np.abs(run.time_s[1:] - wrap) < 3 * STEP]
+    assert at_wrap.size and at_wrap.max() < change[run.time_s[1:] > 0.03].max()
+
+
 def test_the_ring_rail_key_gives_one_line_errors():
     """``track.rail_ends``: one of pinned, periodic; a ring for the solid and beam rails only (fe3d: pinned)."""
     from cvts_mbs.spec import load_spec
