@@ -195,14 +195,57 @@ def _read(what, path, reader):
         raise InputError(f"{what}: unreadable {path}: {type(exc).__name__}: {exc}") from None
 
 
-def _basis_from_fem(fem, source, files, n_modes, f_max_hz, node_sets, fixed_nodes):
-    """Solve the imported model and package it as a `ModalBasis` (see `basis_from_ansys`)."""
+#: FE export formats the package reads, and the file keys of each (``elements`` optional).
+FE_FORMATS = {"ansys": ("mass", "stiffness", "nodes", "mapping", "elements"), "abaqus": ("input", "mass", "stiffness")}
+
+
+def read_fe_model(source, files, nodes_only=False, type_name="Part"):
+    """Node positions and matrices of an ANSYS or Abaqus export, read with Exudyn's FEMinterface readers.
+
+    Parameters
+    ----------
+    source : "ansys" or "abaqus"
+    files : file key of `FE_FORMATS` -> path (the files of `basis_from_ansys` / `basis_from_abaqus`); a missing
+        or malformed file is an `InputError` naming it
+    nodes_only : read the nodes only (a quick check before the matrices)
+    type_name : Abaqus: the keyword of the block holding the nodes ("Part" or "Instance")
+
+    Returns
+    -------
+    nodes : (n_nodes, 3) positions, m (node k is node number k + 1 of the files)
+    stiffness, mass : (3 n_nodes, 3 n_nodes) csr_matrix, N/m and kg, DOFs (u_x, u_y, u_z) per node (not
+        returned with ``nodes_only``)
+    """
+    fem = exu_fem.FEMinterface()
+    if checks.choice("source", source, tuple(FE_FORMATS)) == "ansys":
+        _read("nodes file", files["nodes"], fem.ReadNodalCoordinatesFromAnsys)
+        if not nodes_only:
+            mapping = files["mapping"]
+            _read("mapping file", mapping, exu_fem.ReadMatrixDOFmappingVectorFromAnsysTxt)
+            _read("mass file", files["mass"], lambda p: fem.ReadMassMatrixFromAnsys(p, str(mapping)))
+            _read("stiffness file", files["stiffness"], lambda p: fem.ReadStiffnessMatrixFromAnsys(p, str(mapping)))
+            if files.get("elements") is not None:
+                _read("elements file", files["elements"], fem.ReadElementsFromAnsys)
+    else:
+        _read("input file", files["input"], lambda p: fem.ImportFromAbaqusInputFile(p, typeName=type_name))
+        if not nodes_only:
+            _read("mass file", files["mass"], fem.ReadMassMatrixFromAbaqus)
+            _read("stiffness file", files["stiffness"], fem.ReadStiffnessMatrixFromAbaqus)
     nodes = fem.GetNodePositionsAsArray()
+    if nodes_only:
+        return nodes
     n_nodes = len(nodes)
     for name, matrix in (("mass", fem.massMatrix), ("stiffness", fem.stiffnessMatrix)):
         if matrix.shape != (3 * n_nodes, 3 * n_nodes):
             raise InputError(f"{name} file: {files[name]}: matrix is {matrix.shape}, expected "
                              f"{(3 * n_nodes, 3 * n_nodes)} for {n_nodes} nodes with 3 DOFs")
+    return nodes, scipy.sparse.csr_matrix(fem.stiffnessMatrix), scipy.sparse.csr_matrix(fem.massMatrix)
+
+
+def _basis_from_fem(source, files, n_modes, f_max_hz, node_sets, fixed_nodes, type_name="Part"):
+    """Solve the imported model and package it as a `ModalBasis` (see `basis_from_ansys`)."""
+    nodes, stiffness_matrix, mass_matrix = read_fe_model(source, files, type_name=type_name)
+    n_nodes = len(nodes)
     as_nodes = lambda value: np.unique(np.asarray(value, dtype=np.int64))  # noqa: E731
     fixed = as_nodes([] if fixed_nodes is None else fixed_nodes)
     sets = {"all": np.arange(n_nodes)} if node_sets is None else {k: as_nodes(v) for k, v in node_sets.items()}
@@ -211,8 +254,8 @@ def _basis_from_fem(fem, source, files, n_modes, f_max_hz, node_sets, fixed_node
             raise InputError(f"{name}: node indices must lie in [0, {n_nodes - 1}], "
                              f"got {indices.min()}..{indices.max()}")
     free = np.setdiff1d(np.arange(3 * n_nodes), (3 * fixed[:, None] + np.arange(3)).ravel())
-    stiffness = fem.stiffnessMatrix[free][:, free]
-    mass = fem.massMatrix[free][:, free]
+    stiffness = stiffness_matrix[free][:, free]
+    mass = mass_matrix[free][:, free]
     omega2, modes = lowest_modes(stiffness, mass, n_modes, f_max_hz)
     full = np.zeros((3 * n_nodes, omega2.size))
     full[free] = modes
@@ -253,16 +296,9 @@ def basis_from_ansys(mass_file, stiffness_file, nodes_file, elements_file=None, 
     ModalBasis with mode classes ``rigid_body`` (omega^2 below `RIGID_FRACTION` of the spectrum
     scale) or ``mixed``
     """
-    fem = exu_fem.FEMinterface()
-    _read("nodes file", nodes_file, fem.ReadNodalCoordinatesFromAnsys)
-    _read("mapping file", mapping_file, exu_fem.ReadMatrixDOFmappingVectorFromAnsysTxt)
-    _read("mass file", mass_file, lambda p: fem.ReadMassMatrixFromAnsys(p, str(mapping_file)))
-    _read("stiffness file", stiffness_file, lambda p: fem.ReadStiffnessMatrixFromAnsys(p, str(mapping_file)))
-    if elements_file is not None:
-        _read("elements file", elements_file, fem.ReadElementsFromAnsys)
     files = {"mass": mass_file, "stiffness": stiffness_file, "mapping": mapping_file, "nodes": nodes_file,
              "elements": elements_file}
-    return _basis_from_fem(fem, "ansys", files, n_modes, f_max_hz, node_sets, fixed_nodes)
+    return _basis_from_fem("ansys", files, n_modes, f_max_hz, node_sets, fixed_nodes)
 
 
 def basis_from_abaqus(input_file, mass_file, stiffness_file, n_modes=None, f_max_hz=None, node_sets=None,
@@ -282,12 +318,8 @@ def basis_from_abaqus(input_file, mass_file, stiffness_file, n_modes=None, f_max
     -------
     ModalBasis
     """
-    fem = exu_fem.FEMinterface()
-    _read("input file", input_file, lambda p: fem.ImportFromAbaqusInputFile(p, typeName=type_name))
-    _read("mass file", mass_file, fem.ReadMassMatrixFromAbaqus)
-    _read("stiffness file", stiffness_file, fem.ReadStiffnessMatrixFromAbaqus)
     files = {"input": input_file, "mass": mass_file, "stiffness": stiffness_file}
-    return _basis_from_fem(fem, "abaqus", files, n_modes, f_max_hz, node_sets, fixed_nodes)
+    return _basis_from_fem("abaqus", files, n_modes, f_max_hz, node_sets, fixed_nodes, type_name)
 
 
 # --------------------------------------------------------------------------------------------------

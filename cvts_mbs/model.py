@@ -65,7 +65,7 @@ class Track:
     @classmethod
     def from_spec(cls, spec):
         """From a track file's spec (`cvts_mbs.spec.TrackFile`)."""
-        values = spec.model_dump(exclude={"file", "pad_element"})
+        values = spec.model_dump(exclude={"file", "pad_element", "imported_rail"})
         return cls(pad=RubberElement.from_spec(spec.pad_element), **values)
 
     @property
@@ -274,7 +274,9 @@ def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positi
     """The rail's modal basis for the scenario (cached): the solid rail by the semi-analytical
     waveguide model (``solid``: exact 3D elasticity, pinned ends, half section), the 3D solid FE rail
     (``fe3d``: `cvts_mbs.modal.solid.track_rail_basis`, pinned ends, full section, the contacts at
-    ``contact.lateral_offset_m``) or the Timoshenko beam with pinned ends (``beam``).
+    ``contact.lateral_offset_m``), an imported FE rail (``imported``: `cvts_mbs.modal.imported`, the track's
+    ``[imported_rail]`` files and node sets, made into the basis as the fe3d rail) or the Timoshenko beam with
+    pinned ends (``beam``).
     With ``contact_positions_m`` the basis carries the residual flexibility of its discarded modes
     at the running surface there (``metadata["residual_flexibility"]``; for the solids, the structural
     part only: the contact-zone deformation is in the Hertz law).
@@ -291,6 +293,10 @@ def rail_basis(scenario, cache_dir=None, output_positions_m=None, contact_positi
     from .modal.solid import track_rail_basis
     from .modal.waveguide import waveguide_rail_basis
 
+    if scenario.rail_model == "imported":
+        from .modal.imported import scenario_rail_basis
+
+        return scenario_rail_basis(scenario, cache_dir, contact_positions_m)
     track = scenario.track
     positions = [] if output_positions_m is None else list(np.atleast_1d(output_positions_m))
     common = dict(length_m=track.rail_length_m, pad_positions_m=track.pad_positions_m.tolist(),
@@ -386,12 +392,15 @@ def _contact_compliance(rail, contact_x):
 
 def pad_weights(basis, n_pads):
     """Each pad node's share of its pad (sum 1 per pad): the basis' tributary weights if it has
-    them (consistent weights of the pad face), else equal shares (paper Eq. 31: 1/N_face)."""
+    them (consistent weights of the pad face: one list for every pad, or one entry per node of all pads, as an
+    imported rail's), else equal shares (paper Eq. 31: 1/N_face)."""
     layout = basis.metadata.get("pad_layout") or {}
     shares = layout.get("node_weights")
     sizes = [basis.node_sets[f"pad_{k}"].size for k in range(n_pads)]
     if shares is not None and len(shares) == sizes[0] and len(set(sizes)) == 1:
         return np.tile(np.asarray(shares, dtype=float), n_pads)
+    if shares is not None and len(shares) == sum(sizes):
+        return np.asarray(shares, dtype=float)
     return np.concatenate([np.full(n, 1.0 / n) for n in sizes])
 
 

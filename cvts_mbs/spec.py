@@ -35,9 +35,12 @@ from .elements.grunwald import SCHEMES
 from .errors import InputError
 
 #: The coupled model's choices (`cvts_mbs.model`).
-RAIL_MODELS = ("solid", "beam", "fe3d")
+RAIL_MODELS = ("solid", "beam", "fe3d", "imported")
 #: Rail models whose contacts may lie off the rail's centre line (``contact.lateral_offset_m``).
-LATERAL_RAIL_MODELS = ("fe3d",)
+LATERAL_RAIL_MODELS = ("fe3d", "imported")
+#: Formats of an imported rail (``track.imported_rail``) and the files each needs (ANSYS: ``elements_file`` optional).
+IMPORT_FILES = {"ansys": ("mass_file", "stiffness_file", "nodes_file", "mapping_file"),
+                "abaqus": ("input_file", "mass_file", "stiffness_file")}
 #: The rail's ends (``track.rail_ends``): pinned with the track file's end dampers, or none (a ring rail).
 RAIL_ENDS = ("pinned", "periodic")
 #: Rail models that can be closed into a ring (``track.rail_ends = "periodic"``).
@@ -395,6 +398,37 @@ def read_vehicle(reference):
     return read_model_file(VehicleFile, reference, "vehicles")
 
 
+class ImportedRailTable(Table):
+    """``[imported_rail]`` of a track file: the rail of ``rail_model = "imported"`` (`cvts_mbs.modal.imported`), an
+    ANSYS (``mass_file``, ``stiffness_file``: Matrix Market; ``nodes_file``, ``mapping_file``, optional
+    ``elements_file``) or Abaqus (``input_file``: .inp, ``mass_file``, ``stiffness_file``: .mtx coordinate) export of
+    a solid rail model along x from 0 to n_pads x pad_spacing_m, in m, without supports (the end faces are pinned as
+    the fe3d rail's), and its ``node_sets_file`` (the lines, pads, contacts and contact loads the coupled model
+    uses). Paths are relative to the track file (a track written inline: the scenario file; an overridden
+    track has no file: the working directory). Modes up to ``modes_f_max_hz``."""
+
+    format: Literal[tuple(IMPORT_FILES)]
+    node_sets_file: str
+    modes_f_max_hz: Positive
+    mass_file: str
+    stiffness_file: str
+    nodes_file: str | None = None
+    mapping_file: str | None = None
+    elements_file: str | None = None
+    input_file: str | None = None
+
+    @model_validator(mode="after")
+    def _files_of_the_format(self):
+        for key in IMPORT_FILES[self.format]:
+            if getattr(self, key) is None:
+                raise rule_error("field", f"{key}: required for format = {self.format!r}")
+        own = IMPORT_FILES[self.format] + (("elements_file",) if self.format == "ansys" else ())
+        for key in ("nodes_file", "mapping_file", "elements_file", "input_file"):
+            if key not in own and getattr(self, key) is not None:
+                raise rule_error("field", f"{key}: not a file of format = {self.format!r} (its files: {', '.join(own)})")
+        return self
+
+
 class TrackFile(ModelFile):
     """``models/tracks``: discretely supported rails on a rigid slab.
 
@@ -424,6 +458,7 @@ class TrackFile(ModelFile):
     fe3d_element_size_m: Positive | None = None
     fe3d_section_size_m: Positive | None = None
     fe3d_modes_f_max_hz: Positive | None = None
+    imported_rail: ImportedRailTable | None = None
     rail_ends: Literal[RAIL_ENDS] = "pinned"
 
 
@@ -556,6 +591,13 @@ class ModelSpec(ModelFile):
             raise rule_error("field", f"track.rail_ends: 'periodic' needs options.rail_model = "
                                       f"{' or '.join(map(repr, RING_RAIL_MODELS))} (a ring rail), got "
                                       f"{self.options.rail_model!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _imported_rail(self):
+        if self.options.rail_model == "imported" and self.track.imported_rail is None:
+            raise rule_error("field", "track.imported_rail: required for options.rail_model = 'imported' (the FE files "
+                                      "and node sets, [imported_rail] of the track file)")
         return self
 
     @model_validator(mode="after")

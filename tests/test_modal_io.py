@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import scipy.linalg
-import scipy.sparse
 from skfem import Basis, BilinearForm, ElementHex1, ElementVector, MeshHex, asm
 from skfem.helpers import dot
 from skfem.models.elasticity import lame_parameters, linear_elasticity
@@ -13,6 +12,7 @@ from cvts_mbs.exudyn_adapter import basis_from_abaqus, basis_from_ansys
 from cvts_mbs.modal import cache
 from cvts_mbs.modal.basis import ModalBasis
 from cvts_mbs.modal.beam import beam_rail_basis
+from cvts_mbs.modal.imported import write_abaqus_files, write_ansys_files
 
 
 def test_save_load_round_trip(tmp_path):
@@ -106,43 +106,18 @@ def reference_modes(stiffness, mass, fixed_nodes, n_modes):
 
 
 def write_ansys(directory, nodes, elements, stiffness, mass, order):
-    """ANSYS exports: MMF matrices (one triangle) in the DOF order of node permutation ``order``,
-    the DOF mapping vector, nodal coordinates (shuffled lines, decimal commas) and elements."""
-    dofs = (3 * order[:, None] + np.arange(3)).ravel()
-    paths = {}
-    for name, matrix in (("mass", mass), ("stiffness", stiffness)):
-        lower = scipy.sparse.tril(matrix[dofs][:, dofs]).tocoo()
-        lines = ["%%MatrixMarket matrix coordinate real symmetric", "% Creator: test",
-                 f"{matrix.shape[0]} {matrix.shape[0]} {lower.nnz}"]
-        lines += [f"{i + 1} {j + 1} {v:.17e}" for i, j, v in zip(lower.row, lower.col, lower.data)]
-        paths[name] = directory / f"{name}.mmf"
-        paths[name].write_text("\n".join(lines) + "\n")
-    paths["mapping"] = directory / "mapping.txt"
-    paths["mapping"].write_text("%%MatrixMarket matrix array integer general\n% test\n"
-                                f"{len(order)} 1\n" + "".join(f"{k + 1}\n" for k in order))
-    shuffled = np.random.default_rng(1).permutation(len(nodes))
-    paths["nodes"] = directory / "nodes.txt"
-    paths["nodes"].write_text("Node\tX (m)\tY (m)\tZ (m)\n" + "".join(
-        f"{k + 1}\t" + "\t".join(f"{c:.17e}".replace(".", ",") for c in nodes[k]) + "\n" for k in shuffled))
-    paths["elements"] = directory / "elements.txt"
-    paths["elements"].write_text("Element\tType\tNodes\n" + "".join(
-        f"{e + 1}\tHex8\t" + "\t".join(str(n + 1) for n in conn) + "\n" for e, conn in enumerate(elements)))
+    """ANSYS exports (`write_ansys_files`) in the DOF order of node permutation ``order``, the nodal coordinates'
+    lines shuffled and with decimal commas (as a German ANSYS writes them)."""
+    paths = write_ansys_files(directory, nodes, stiffness, mass, {"Hex8": elements}, node_order=order, stem="bar")
+    header, *lines = paths["nodes"].read_text().splitlines()
+    shuffled = np.random.default_rng(1).permutation(len(lines))
+    paths["nodes"].write_text("\n".join([header] + [lines[k].replace(".", ",") for k in shuffled]) + "\n")
     return paths
 
 
 def write_abaqus(directory, nodes, elements, stiffness, mass):
-    """Abaqus input file (one part) and COORDINATE-format matrices (both triangles, 1-based DOFs)."""
-    lines = ["*Heading", "** test bar", "*Part, name=bar", "*Node"]
-    lines += [f"{k + 1}, {x:.17e}, {y:.17e}, {z:.17e}" for k, (x, y, z) in enumerate(nodes)]
-    lines += ["*Element, type=C3D8"] + [f"{e + 1}, " + ", ".join(str(n + 1) for n in conn)
-                                       for e, conn in enumerate(elements)] + ["*End Part"]
-    paths = {"input": directory / "bar.inp"}
-    paths["input"].write_text("\n".join(lines) + "\n")
-    for name, matrix in (("mass", mass), ("stiffness", stiffness)):
-        coo = matrix.tocoo()
-        paths[name] = directory / f"bar_{name.upper()}1.mtx"
-        paths[name].write_text("".join(f"{i + 1} {j + 1} {v:.17e}\n" for i, j, v in zip(coo.row, coo.col, coo.data)))
-    return paths
+    """Abaqus input file (one part) and COORDINATE-format matrices (`write_abaqus_files`)."""
+    return write_abaqus_files(directory, nodes, stiffness, mass, {"Hex8": elements}, stem="bar")
 
 
 @pytest.mark.parametrize("source", ["ansys", "abaqus"])

@@ -55,7 +55,7 @@ def test_overrides_reach_any_key_and_leave_the_rest_and_its_sources():
 
 
 @pytest.mark.parametrize("overrides, message", [
-    ({"rail_model": "solide"}, "rail_model: must be one of solid, beam, fe3d; got 'solide' (did you mean 'solid'?)"),
+    ({"rail_model": "solide"}, "rail_model: must be one of solid, beam, fe3d, imported; got 'solide' (did you mean 'solid'?)"),
     ({"running.speed_kmh": 250}, "running.speed_kmh: no such scenario key (did you mean speed_km_h?)"),
     ({"running.speed_km_h": -1.0}, "running.speed_km_h: must be > 0, got -1.0"),
     ({"name.x": 1}, "name.x: no such scenario key ('x' is inside a value, not a table)"),

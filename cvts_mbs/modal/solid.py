@@ -460,7 +460,7 @@ class _KrylovBasis:
 
 
 def block_lanczos(operator, mass, n_wanted=None, theta_min=None, block_size=LANCZOS_BLOCK,
-                  tolerance=LANCZOS_TOLERANCE, seed=0):
+                  tolerance=None, seed=0):
     """Largest eigenvalues of T = A^-1 M, self-adjoint in the M inner product (block Lanczos).
 
     For the shift-invert problem A = K - sigma M: T phi = theta phi with theta = 1 / (omega^2 - sigma),
@@ -481,7 +481,8 @@ def block_lanczos(operator, mass, n_wanted=None, theta_min=None, block_size=LANC
         All eigenpairs with theta >= theta_min; the largest Ritz value below must converge too
         (so that none above it is still missing).
     block_size : int, vectors per block
-    tolerance : float, relative residual of a converged Ritz pair
+    tolerance : float, relative residual of a converged Ritz pair, or None for `LANCZOS_TOLERANCE` (read at
+        the call)
     seed : int, seed of the random start block
 
     Returns
@@ -491,6 +492,7 @@ def block_lanczos(operator, mass, n_wanted=None, theta_min=None, block_size=LANC
     """
     if n_wanted is None and theta_min is None:
         raise InputError("n_wanted / theta_min: give at least one")
+    tolerance = LANCZOS_TOLERANCE if tolerance is None else tolerance
     n = mass.shape[0]
     b = max(1, min(block_size, n // 4))
     basis = _KrylovBasis(n, 8 * b)
@@ -568,6 +570,26 @@ def _shifted_modes(shifted, mass, sigma, n_modes=None, f_max_hz=None, factorisat
     frequencies = np.sqrt(np.clip(values, 0.0, None)) / (2 * np.pi)
     order = np.argsort(frequencies, kind="stable")
     return frequencies[order], vectors[:, order], static
+
+
+def static_correction(loads, static, shapes, frequencies_hz):
+    """Residual flexibility of the modes left out under unit loads F (static correction), (p,), m/N.
+
+    F^T A^-1 F - sum_r (F^T phi_r)^2 / (omega_r^2 - sigma) over the kept modes, A = K - sigma M the shifted
+    matrix of `_shifted_modes` (sigma = -(2 pi `SHIFT_HZ`)^2): the compliance of all modes at the shift less the
+    kept ones' (|sigma| << omega_r^2 for the modes left out: static to ~1e-6).
+
+    Parameters
+    ----------
+    loads : (n, p) load vectors F on the free DOFs (unit total force each), N
+    static : (n, p) A^-1 F, m
+    shapes : (n, k) mass-normalised kept modes on the same DOFs, m/sqrt(kg)
+    frequencies_hz : (k,) their frequencies, Hz
+    """
+    sigma = -(2 * np.pi * SHIFT_HZ) ** 2
+    participation = loads.T @ shapes
+    omega2 = (2 * np.pi * np.asarray(frequencies_hz)) ** 2
+    return np.einsum("ip,ip->p", loads, static) - (participation ** 2 / (omega2 - sigma)).sum(1)
 
 
 def solve_modes(stiffness, mass, n_modes=None, f_max_hz=None, factorisation="auto"):
@@ -753,30 +775,17 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
         f_max_hz = DEFAULT_F_MAX_HZ
     checks.choice("support", support, SUPPORTS)
     checks.choice("factorisation", factorisation, ("auto", "pardiso", "superlu"))
-    pad_length_m = float(checks.positive("pad_length_m", pad_length_m))
-    pads = np.atleast_1d(checks.as_finite_array("pad_positions_m", [] if pad_positions_m is None
-                                                 else pad_positions_m)).astype(float)
     length_m, element_size_m = _check_inputs(length_m, element_size_m, section_size_m, ends, half)
-    if np.any((pads < 0) | (pads > length_m)):
-        raise InputError(f"pad_positions_m: must lie in [0, length_m = {length_m:g}] m")
-    patches = _check_patches(load_patches, length_m)
-    contacts = _check_contact_points(contact_points, length_m)
-    if set(contacts) & set(patches):
-        raise InputError(f"contact_points: names must differ from the load patches', got {sorted(set(contacts) & set(patches))}")
-    outputs = np.atleast_1d(checks.as_finite_array("output_positions_m", [] if output_positions_m is None
-                                                   else output_positions_m)).astype(float)
-    if np.any((outputs < 0) | (outputs > length_m)):
-        raise InputError(f"output_positions_m: must lie in [0, length_m = {length_m:g}] m")
-    if pad_stations is not None:
-        pad_stations = int(checks.positive("pad_stations", pad_stations))
-        if support == "surface" and (np.any(pads - pad_length_m / 2 < 0) or np.any(pads + pad_length_m / 2 > length_m)):
-            raise InputError(f"pad_positions_m: each pad (length {pad_length_m:g} m) must lie on the rail "
-                             f"[0, {length_m:g}] m")
-
-    section = profiles.section_mesh(profile, section_size_m, half=True)
-    pad_patch_m = _check_pad_patch(pad_patch_m, support, section, pads, length_m, pad_length_m)
+    points = stored_points(profile, length_m, element_size_m, section_size_m, pad_positions_m, pad_length_m, support,
+                           load_patches, output_positions_m, pad_stations, contact_points, consistent_patches,
+                           pad_patch_m)
+    pads, pad_length_m, patches, contacts, outputs = (points.pads, points.pad_length_m, points.patches, points.contacts,
+                                                      points.outputs)
+    pad_stations, section, pad_patch_m, layer_x = points.pad_stations, points.section, points.pad_patch_m, points.layer_x
+    stored, interpolation, node_sets, patch_weights, pad_layout = (points.stored, points.interpolation, points.node_sets,
+                                                                   points.patch_weights, points.pad_layout)
     rail_data, density = _material(profile, rail, section)
-    n_elements = max(1, int(round(length_m / element_size_m)))
+    n_elements = points.n_elements
     dx = length_m / n_elements
     split_x = n_elements % 2 == 0
     n_sub = n_elements // 2 if split_x else n_elements
@@ -784,10 +793,6 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
     n_dof = 3 * n_layers * (n_sec if half else 2 * n_sec - section.node_sets["symmetry"].size)
     if n_modes is not None and n_modes >= n_dof:
         raise InputError(f"n_modes: must be below the number of DOFs {n_dof}, got {n_modes}")
-    layer_x = np.arange(n_layers) * dx / 2
-    stored, interpolation, node_sets, patch_weights, pad_layout = _stored_nodes(
-        section, layer_x, pads, pad_length_m, support, patches, outputs, pad_stations, contacts, consistent_patches,
-        pad_patch_m)
     layer, sec, mirrored_y = stored.T
     mirrored_x = split_x & (layer >= n_sub_layers)
     sub_layer = np.where(mirrored_x, n_layers - 1 - layer, layer)
@@ -836,12 +841,8 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
         columns = np.array([position for position, m in enumerate(members) if m[1] == k], dtype=int)
         picked = np.array([m[2] for m in members if m[1] == k], dtype=int)
         copies = 2.0 if family.x is None else 4.0                    # the sub-model and its mirror images
-        if patches:
-            # F^T A^-1 F is the compliance of all the family's modes at the shift (|sigma| << omega_r^2
-            # for the modes left out: static to ~1e-6); divided by the copies for the full rail
-            participation = loads.T @ vectors[:, picked]
-            omega2 = (2 * np.pi * family_freqs[picked]) ** 2
-            residual += (np.einsum("ip,ip->p", loads, static) - (participation ** 2 / (omega2 - sigma)).sum(1)) / copies
+        if patches:     # divided by the copies for the full rail
+            residual += static_correction(loads, static, vectors[:, picked], family_freqs[picked]) / copies
         fields = np.zeros((3 * n_sub_layers * n_sec, picked.size))
         fields[free] = vectors[:, picked]
         del vectors
@@ -887,6 +888,52 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
                     input_hash=basis_module.input_hash(inputs))
     return basis_module.ModalBasis(frequencies_hz=frequencies, shapes=shapes, coordinates=coordinates,
                                    node_sets=node_sets, mode_classes=classes, metadata=metadata)
+
+
+def stored_points(profile, length_m, element_size_m, section_size_m, pad_positions_m=None, pad_length_m=0.15,
+                  support="surface", load_patches=None, output_positions_m=None, pad_stations=None, contact_points=None,
+                  consistent_patches=False, pad_patch_m=None):
+    """The stored points of `solid_rail_basis` (its parameters, checked there too; ``length_m`` and
+    ``element_size_m`` already checked) as combinations of mesh nodes, before any solution.
+
+    Returns
+    -------
+    types.SimpleNamespace with the checked inputs (``pads``, ``pad_length_m``, ``patches``, ``contacts``,
+    ``outputs``, ``pad_stations``, ``pad_patch_m``), the half ``section``, ``n_elements``, ``layer_x`` (m) and
+    `_stored_nodes`' ``stored`` rows (node layer, half-section node, mirrored), ``interpolation`` (n_points,
+    n_rows), ``node_sets``, ``patch_weights`` and ``pad_layout``
+    """
+    import types
+
+    pad_length_m = float(checks.positive("pad_length_m", pad_length_m))
+    pads = np.atleast_1d(checks.as_finite_array("pad_positions_m", [] if pad_positions_m is None
+                                                 else pad_positions_m)).astype(float)
+    if np.any((pads < 0) | (pads > length_m)):
+        raise InputError(f"pad_positions_m: must lie in [0, length_m = {length_m:g}] m")
+    patches = _check_patches(load_patches, length_m)
+    contacts = _check_contact_points(contact_points, length_m)
+    if set(contacts) & set(patches):
+        raise InputError(f"contact_points: names must differ from the load patches', got {sorted(set(contacts) & set(patches))}")
+    outputs = np.atleast_1d(checks.as_finite_array("output_positions_m", [] if output_positions_m is None
+                                                   else output_positions_m)).astype(float)
+    if np.any((outputs < 0) | (outputs > length_m)):
+        raise InputError(f"output_positions_m: must lie in [0, length_m = {length_m:g}] m")
+    if pad_stations is not None:
+        pad_stations = int(checks.positive("pad_stations", pad_stations))
+        if support == "surface" and (np.any(pads - pad_length_m / 2 < 0) or np.any(pads + pad_length_m / 2 > length_m)):
+            raise InputError(f"pad_positions_m: each pad (length {pad_length_m:g} m) must lie on the rail "
+                             f"[0, {length_m:g}] m")
+    section = profiles.section_mesh(profile, section_size_m, half=True)
+    pad_patch_m = _check_pad_patch(pad_patch_m, support, section, pads, length_m, pad_length_m)
+    n_elements = max(1, int(round(length_m / element_size_m)))
+    layer_x = np.arange(2 * n_elements + 1) * (length_m / n_elements) / 2
+    stored, interpolation, node_sets, patch_weights, pad_layout = _stored_nodes(
+        section, layer_x, pads, pad_length_m, support, patches, outputs, pad_stations, contacts, consistent_patches,
+        pad_patch_m)
+    return types.SimpleNamespace(pads=pads, pad_length_m=pad_length_m, patches=patches, contacts=contacts,
+                                 outputs=outputs, pad_stations=pad_stations, pad_patch_m=pad_patch_m, section=section,
+                                 n_elements=n_elements, layer_x=layer_x, stored=stored, interpolation=interpolation,
+                                 node_sets=node_sets, patch_weights=patch_weights, pad_layout=pad_layout)
 
 
 def _check_patches(load_patches, length_m):
@@ -1188,9 +1235,9 @@ def axial_orders(basis, length_m):
     The FE rail's modes are standing Bloch waves (the mesh is uniform along x and the ends are symmetry planes):
     u_y, u_z ~ sin(k_n x), u_x ~ cos(k_n x) at every section point, k_n = n pi / L, to the FE's own small
     difference between corner and mid-side node layers. The order is the n whose waves carry the largest part
-    of the mode along the five section lines (least-squares projection of its values at their points onto
-    sin and cos of each order, n = 0 .. the points' resolution)."""
-    points = np.concatenate([basis.node_sets[name] for name in profiles.SECTION_POINTS])
+    of the mode along the five section lines (those the basis has; least-squares projection of its values at
+    their points onto sin and cos of each order, n = 0 .. the points' resolution)."""
+    points = np.concatenate([basis.node_sets[name] for name in profiles.SECTION_POINTS if name in basis.node_sets])
     x = basis.coordinates[points, 0]
     n_orders = np.unique(np.round(x, 9)).size
     wavenumbers = np.arange(n_orders) * np.pi / length_m
@@ -1261,39 +1308,89 @@ def track_rail_basis(profile="chn60", length_m=30.24, element_size_m=0.03, secti
         ``n_modes_above_max_order`` and ``residual_flexibility`` = {``node_set``, ``positions_m``,
         ``matrix_m_N`` (n_c x n_c, diagonal), ``strip_half_length_m``, ``strip_half_width_m``}.
     """
+    layout = track_layout(float(np.ptp(profiles.rail_outline(profile)[:, 1])), length_m, residual_positions_m,
+                          contact_lateral_offset_m, shortest_wavelength_m)
+    solid = solid_rail_basis(profile, length_m, "pinned", element_size_m, section_size_m, f_max_hz=f_max_hz, half=False,
+                             pad_positions_m=pad_positions_m, pad_length_m=pad_length_m, support=support,
+                             factorisation=factorisation, load_patches=layout.strips, output_positions_m=output_positions_m,
+                             pad_stations=pad_stations, contact_points=layout.points, consistent_patches=True)
+    return track_modes(solid, length_m, layout, "fe3d")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackLayout:
+    """Where a solid rail of the coupled model stores its contacts (`track_layout`).
+
+    Attributes
+    ----------
+    contact_lateral_offset_m : lateral offset of the contacts, m (positive towards the track centre)
+    shortest_wavelength_m : lambda_min, m; max_order : N = floor(2 L / lambda_min)
+    contacts_m : contact positions along the rail, m
+    points : ``contact_<j>_<side>`` -> (x_m, y_m) of the contact points (side 0: +offset, 1: -offset)
+    strips : ``residual_<j>`` -> (x_m, half_length_m, half_width_m, y_m) of the residual's load strips
+    """
+
+    contact_lateral_offset_m: float
+    shortest_wavelength_m: float
+    max_order: int
+    contacts_m: tuple
+    points: dict
+    strips: dict
+
+
+def track_layout(height_m, length_m, residual_positions_m=None, contact_lateral_offset_m=0.0,
+                 shortest_wavelength_m=None):
+    """The contact points, residual strips and axial cut-off of `track_rail_basis` (its notes) for a rail of
+    height ``height_m`` and length ``length_m``, m; ``shortest_wavelength_m`` None: the rail height."""
     offset = float(checks.as_finite_array("contact_lateral_offset_m", contact_lateral_offset_m))
-    height = float(np.ptp(profiles.rail_outline(profile)[:, 1]))
-    wavelength = height if shortest_wavelength_m is None else float(
+    wavelength = float(height_m) if shortest_wavelength_m is None else float(
         checks.positive("shortest_wavelength_m", shortest_wavelength_m))
     max_order = int(np.floor(2 * float(checks.positive("length_m", length_m)) / wavelength))
-    contacts = [] if residual_positions_m is None else [float(x) for x in np.atleast_1d(residual_positions_m)]
-    strip = (height / 4, RESIDUAL_STRIP_HALF_WIDTH_M)
+    contacts = () if residual_positions_m is None else tuple(float(x) for x in np.atleast_1d(residual_positions_m))
+    strip = (height_m / 4, RESIDUAL_STRIP_HALF_WIDTH_M)
     points = {f"contact_{j}_{side}": (x, offset if side == 0 else -offset) for side in (0, 1)
               for j, x in enumerate(contacts)}
     strips = {f"residual_{j}": (x, *strip, offset) for j, x in enumerate(contacts)}
-    solid = solid_rail_basis(profile, length_m, "pinned", element_size_m, section_size_m, f_max_hz=f_max_hz, half=False,
-                             pad_positions_m=pad_positions_m, pad_length_m=pad_length_m, support=support,
-                             factorisation=factorisation, load_patches=strips, output_positions_m=output_positions_m,
-                             pad_stations=pad_stations, contact_points=points, consistent_patches=True)
+    return TrackLayout(offset, wavelength, max_order, contacts, points, strips)
+
+
+def track_modes(solid, length_m, layout, model):
+    """The rail basis of the coupled model from a solved pinned rail ``solid`` (`track_rail_basis`; the imported
+    rail, `cvts_mbs.modal.imported`): the modes below `RIGID_BODY_HZ` and above the axial order
+    ``layout.max_order`` left out, the contact points gathered into ``contacts_0`` / ``contacts_1`` and the
+    residual flexibility at the contacts (the strips' static correction, ``metadata["load_patches"]``, plus the
+    modes left out here).
+
+    Parameters
+    ----------
+    solid : ModalBasis with the section lines, node sets ``contact_<j>_<side>`` and ``residual_<j>`` of
+        ``layout`` and ``metadata["load_patches"][residual_<j>]`` = {``weights`` of the set's points,
+        ``residual_flexibility_m_per_N`` against every mode solved}
+    length_m : rail length, m
+    layout : `TrackLayout`
+    model : the basis' ``metadata["model"]``
+    """
     orders = axial_orders(solid, length_m)
-    elastic = (solid.frequencies_hz >= RIGID_BODY_HZ) & (orders <= max_order)
-    node_sets = {name: nodes for name, nodes in solid.node_sets.items() if name not in points}
-    metadata = dict(solid.metadata, model="fe3d", contact_lateral_offset_m=offset,
+    elastic = (solid.frequencies_hz >= RIGID_BODY_HZ) & (orders <= layout.max_order)
+    node_sets = {name: nodes for name, nodes in solid.node_sets.items() if name not in layout.points}
+    metadata = dict(solid.metadata, model=model, contact_lateral_offset_m=layout.contact_lateral_offset_m,
                     n_rigid_body_modes_left_out=int(np.count_nonzero(solid.frequencies_hz < RIGID_BODY_HZ)),
-                    axial_orders=orders[elastic].tolist(), max_order=max_order, shortest_wavelength_m=wavelength,
-                    n_modes_above_max_order=int(np.count_nonzero(orders > max_order)))
-    if contacts:
+                    axial_orders=orders[elastic].tolist(), max_order=layout.max_order,
+                    shortest_wavelength_m=layout.shortest_wavelength_m,
+                    n_modes_above_max_order=int(np.count_nonzero(orders > layout.max_order)))
+    if layout.contacts_m:
         for side in (0, 1):
             node_sets[f"contacts_{side}"] = np.concatenate([solid.node_sets[f"contact_{j}_{side}"]
-                                                            for j in range(len(contacts))])
+                                                            for j in range(len(layout.contacts_m))])
         # the strips' static correction was taken against every mode solved: the modes left out add theirs
         dropped = ~elastic & (solid.frequencies_hz >= RIGID_BODY_HZ)
         residual = [solid.metadata["load_patches"][name]["residual_flexibility_m_per_N"] + float(np.sum(
             (np.asarray(solid.metadata["load_patches"][name]["weights"]) @ solid.shapes[solid.node_sets[name], 2][:, dropped])
-            ** 2 / solid.omega_rad_s[dropped] ** 2)) for name in strips]
-        metadata["residual_flexibility"] = dict(node_set="contacts_0", positions_m=contacts,
-                                                matrix_m_N=np.diag(residual).tolist(), strip_half_length_m=float(strip[0]),
-                                                strip_half_width_m=float(strip[1]))
+            ** 2 / solid.omega_rad_s[dropped] ** 2)) for name in layout.strips]
+        strip = next(iter(layout.strips.values()))
+        metadata["residual_flexibility"] = dict(node_set="contacts_0", positions_m=list(layout.contacts_m),
+                                                matrix_m_N=np.diag(residual).tolist(), strip_half_length_m=float(strip[1]),
+                                                strip_half_width_m=float(strip[2]))
     return basis_module.ModalBasis(frequencies_hz=solid.frequencies_hz[elastic], shapes=solid.shapes[:, :, elastic],
                                    coordinates=solid.coordinates, node_sets=node_sets,
                                    mode_classes=[c for c, keep in zip(solid.mode_classes, elastic) if keep],
