@@ -439,7 +439,8 @@ class TrackFile(ModelFile):
     round: the mid-span receptance of a ring of the default 48 bays is off the infinite track's by up to 15 % at
     500-1500 Hz, of 96 bays by 1.1 %, of 192 bays by 0.01 % (validation/REPORT.md section 9), while the 48-bay
     pinned rail with its dampers is within 1 dB per third-octave band of the 96-bay one (tests/test_track_ends.py).
-    A ring for long runs needs >= 96 bays."""
+    Moving contacts on the default 48-bay rail run 1.77 m (21 ms at 300 km/h) before its end zone; a longer run
+    takes a ring of >= 96 bays (wheel-rail force 0.16 % rms off a 121 m pinned rail, REPORT section 13)."""
 
     name: str
     pad_element: Annotated[ElementFile, _reference("element", read_element)]
