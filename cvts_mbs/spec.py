@@ -405,7 +405,8 @@ class ImportedRailTable(Table):
     a solid rail model along x from 0 to n_pads x pad_spacing_m, in m, without supports (the end faces are pinned as
     the fe3d rail's), and its ``node_sets_file`` (the lines, pads, contacts and contact loads the coupled model
     uses). Paths are relative to the track file (a track written inline: the scenario file; an overridden
-    track has no file: the working directory). Modes up to ``modes_f_max_hz``."""
+    track has no file: the working directory). Modes up to ``modes_f_max_hz``. ``options.support`` does not apply
+    to it: the pads' node sets and shares say how each pad acts."""
 
     format: Literal[tuple(IMPORT_FILES)]
     node_sets_file: str

@@ -25,6 +25,16 @@ with ``weights`` (the point's value is sum_i w_i u_i; sum 1 per point; default e
                    flexibility (the fe3d rail's: a running-surface strip H / 2 long, 40 mm wide)
 =================  ============================================================================================
 
+For example (two points of pad 0, the first between three nodes)::
+
+    [pad_0]
+    nodes = [[101, 102, 103], [104]]
+    weights = [[0.25, 0.5, 0.25], [1.0]]
+    shares = [0.5, 0.5]
+
+The contacts stay where the node sets put them (stationary contacts only: as the fe3d rail, the basis has no rail
+line for moving ones); a vehicle or track with other contact positions needs other node sets.
+
 Checks before any solution (one-line `InputError`): the files exist, the sets are there with node numbers of the
 model, weights summing to 1, the contacts at the scenario's positions (1e-6 m), each pad's and load's centre at its
 pad (within half the pad length) and contact (within H / 4), the nodes spanning x = 0 .. L and the FE mass per length

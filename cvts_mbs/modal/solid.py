@@ -835,7 +835,6 @@ def solid_rail_basis(profile="chn60", length_m=3.0, ends="fixed", element_size_m
     shapes = np.zeros((stored.shape[0], 3, frequencies.size))
     classes, symmetry, family_summary = [None] * frequencies.size, [None] * frequencies.size, []
     residual = np.zeros(len(patches))
-    sigma = -(2 * np.pi * SHIFT_HZ) ** 2
     for k, family in enumerate(families):
         family_freqs, vectors, free, seconds, loads, static = solutions[family]
         columns = np.array([position for position, m in enumerate(members) if m[1] == k], dtype=int)
