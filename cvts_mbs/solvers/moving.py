@@ -62,8 +62,9 @@ class MovingContacts:
         if self.ring_m is None and self.start_m.max() + travel > end * (1 + 1e-12):
             raise InputError(f"duration_s: moving contacts travel {travel:.4g} m in {duration_s:g} s at "
                              f"{self.speed_m_s:.4g} m/s, but the leading wheel has {end - self.start_m.max():.4g} m "
-                             f"left before the rail's end zone ({track.rail_length_m:g} m rail); shorten the run or "
-                             f"lengthen the rail (track.n_pads)")
+                             f"left before the rail's end zone ({track.rail_length_m:g} m rail); shorten the run, "
+                             f"lengthen the rail (track.n_pads) or close it into a ring (track.rail_ends = "
+                             f"'periodic')")
         self.sample_s = float(step_s) / samples_per_step
         self._chunks = {}
         self.model = self._model_at_start(model)
