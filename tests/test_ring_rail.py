@@ -299,6 +299,26 @@ def test_moving_contacts_circle_the_ring_past_its_end(tmp_path):
     assert at_wrap.size and at_wrap.max() < change[run.time_s[1:] > 0.03].max()
 
 
+def test_the_solid_rail_closes_into_a_ring_by_the_key(tmp_path):
+    """``track.rail_ends = "periodic"`` with the solid rail: the waveguide ring (`waveguide_rail_basis` with ends
+    "periodic"), no end dampers, the contacts' residual flexibility the same everywhere on it (translation
+    invariance: sin^2 + cos^2 = 1) and the model's contact compliance; moving contacts run on it."""
+    import dataclasses
+
+    from cvts_mbs.model import build_model, load_scenario
+    from cvts_mbs.solvers.time_domain import simulate
+
+    scenario = load_scenario("refined_300kmh", **{"track.rail_ends": "periodic"})
+    track = dataclasses.replace(scenario.track, rail_modes_f_max_hz=2500.0)
+    model = build_model(dataclasses.replace(scenario, track=track, wheelset_modes_f_max_hz=2500.0), cache_dir=tmp_path)
+    assert model.rail.metadata["model"] == "waveguide" and model.rail.metadata["rail_line"]["ends"] == "periodic"
+    assert model.groups["end_dampers"].n_elements == 0
+    residual = model.rail.residual_at(np.linspace(0.0, 2 * track.rail_length_m, 7))
+    assert residual[0] > 0 and np.allclose(residual, residual[0], rtol=1e-12)
+    assert np.allclose(model.groups["contacts"].element.compliance, residual[0], rtol=1e-9)
+    assert simulate(model, 2e-3, STEP, progress=False, contacts="moving").status == "completed"
+
+
 def test_the_ring_rail_key_gives_one_line_errors():
     """``track.rail_ends``: one of pinned, periodic; a ring for the solid and beam rails only (fe3d: pinned)."""
     from cvts_mbs.spec import load_spec
