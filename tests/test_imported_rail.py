@@ -171,3 +171,30 @@ def test_node_sets_that_do_not_fit_the_scenario_are_refused(exported, tmp_path, 
 def test_imported_rail_needs_its_table():
     with pytest.raises(InputError, match=r"track\.imported_rail: required for options\.rail_model = 'imported'"):
         scenario("imported")
+
+
+def test_off_centre_contacts_import_as_the_fe3d_rail(tmp_path, monkeypatch):
+    """Contacts 12 mm off the centre line (points and load strips interpolated across the head top's edges, rail 1's
+    mirrored), basis level on a 0.6 m rail: the same frequencies and compliances between all contact points with
+    the residual flexibility (1e-8; measured 4e-11 and 5e-11), and the offset matters (the compliance between the
+    two rails' points is 25 % below a point's own: torsion)."""
+    monkeypatch.setattr(solid, "LANCZOS_TOLERANCE", 1e-10)
+    layout = dict(length_m=0.6, element_size_m=0.2, section_size_m=0.02, pad_positions_m=[0.1, 0.3, 0.5],
+                  pad_length_m=0.1, support="surface", pad_stations=2, output_positions_m=[0.25])
+    contacts, offset = [0.25], 0.012
+    own = solid.track_rail_basis("chn60", f_max_hz=3000.0, residual_positions_m=contacts,
+                                 contact_lateral_offset_m=offset, **layout)
+    entries = imported.export_fe3d_rail(tmp_path, "abaqus", contact_positions_m=contacts,
+                                        contact_lateral_offset_m=offset, **layout)
+    files = {key[:-len("_file")]: tmp_path / value for key, value in entries.items()
+             if key.endswith("_file") and key != "node_sets_file"}
+    other = imported.imported_rail_basis("abaqus", files, tmp_path / entries["node_sets_file"], 3000.0, 0.6,
+                                         layout["pad_positions_m"], 0.1, contacts, offset, mass_per_length_kg_m=60.64)
+    np.testing.assert_allclose(other.frequencies_hz, own.frequencies_hz, rtol=1e-8)
+    matrices = []
+    for basis in (own, other):
+        rows = np.vstack([basis.shapes_at("contacts_0"), basis.shapes_at("contacts_1")])
+        matrices.append(compliance(basis, rows) + np.diag(np.tile(
+            np.diag(basis.metadata["residual_flexibility"]["matrix_m_N"]), 2)))
+    assert relative_difference(matrices[1], matrices[0]) < 1e-8
+    assert matrices[0][0, 0] - matrices[0][0, 1] > 0.1 * matrices[0][0, 0]
