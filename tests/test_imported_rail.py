@@ -11,6 +11,8 @@ the Lanczos tolerance at 1e-10 the measured differences are <= 4e-11 (frequencie
 receptances, static forces) and 1.2e-10 (ANSYS) / 8.9e-10 (Abaqus) for the wheel-rail force; asserted 1e-8. (At the
 default 1e-6 the two solutions' own convergence leaves 2.6e-9 in the residual and 3.8e-8 in the wheel-rail force.)"""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -198,3 +200,14 @@ def test_off_centre_contacts_import_as_the_fe3d_rail(tmp_path, monkeypatch):
             np.diag(basis.metadata["residual_flexibility"]["matrix_m_N"]), 2)))
     assert relative_difference(matrices[1], matrices[0]) < 1e-8
     assert matrices[0][0, 0] - matrices[0][0, 1] > 0.1 * matrices[0][0, 0]
+
+
+def test_a_broken_node_sets_file_names_the_key_and_the_set(exported, tmp_path):
+    """A node number outside the model: one line naming the key, the file, the set and the point."""
+    path = tmp_path / "node_sets.toml"
+    text = open(exported["ansys"]["node_sets_file"]).read()
+    path.write_text(re.sub(r"(\[pad_1\]\nnodes = \[\[)\d+", r"\g<1>999999", text))
+    model_scenario = scenario("imported", **{"track.imported_rail": exported["ansys"] | {"node_sets_file": str(path)}})
+    with pytest.raises(InputError, match=r"node_sets_file .*: pad_1\[0\]: node numbers must lie in 1\.\.5247 .*999999") as error:
+        rail_basis(model_scenario, cache_dir=tmp_path, contact_positions_m=[0.7, 0.6, 0.4, 0.3])
+    assert "\n" not in str(error.value)

@@ -42,6 +42,10 @@ within 1 % of the rail file's (a check of units).
 
 `export_fe3d_rail` writes the package's own fe3d rail in either format with its node sets (the test of this
 module: the imported rail is the fe3d rail again); `write_ansys_files`, `write_abaqus_files` write any model.
+
+Cost: Exudyn's readers parse the text files line by line in Python, ~3 us per matrix entry for ANSYS and ~1.6 us for
+Abaqus (the 15741-DOF test rail's 3.4 M entries: 10.7 s and 5.4 s, measured), and hold the entries as Python lists
+while reading; a model of 1e6 DOFs (~1.7e8 entries) is out of reach of the 2-core, 24 GB machine this was built on.
 """
 
 from pathlib import Path
@@ -70,14 +74,14 @@ SUM_TOLERANCE = 1e-9
 # node sets
 # --------------------------------------------------------------------------------------------------------------
 
-def read_node_sets(path, n_nodes):
+def read_node_sets(path, n_nodes, prefix=None):
     """The node sets file (module notes) as name -> {``nodes``: list of (k,) 0-based node indices per point,
     ``weights``: list of (k,) per point, ``shares``: (n_points,) or None}; a broken rule is an `InputError`
-    naming the file and the set."""
+    naming the file (after ``prefix``, e.g. the key that names it) and the set."""
     data = read_toml(path)
     sets = {}
     for name, table in data.items():
-        where = f"{path}: {name}"
+        where = f"{prefix or path}: {name}"
         if not isinstance(table, dict) or "nodes" not in table:
             raise InputError(f"{where}: must be a table with nodes (and weights, shares)")
         unknown = set(table) - {"nodes", "weights", "shares"}
@@ -491,9 +495,10 @@ def scenario_rail_basis(scenario, cache_dir=None, contact_positions_m=None):
     track = scenario.track
     contacts = None if contact_positions_m is None else [float(x) for x in np.atleast_1d(contact_positions_m)]
     nodes = read_fe_model(table.format, files, nodes_only=True)
-    check_node_sets(read_node_sets(node_sets_file, len(nodes)), nodes, track.rail_length_m,
+    prefix = f"{where}.node_sets_file {node_sets_file}"
+    check_node_sets(read_node_sets(node_sets_file, len(nodes), prefix), nodes, track.rail_length_m,
                     track.pad_positions_m.tolist(), track.pad_length_m, contacts, scenario.spec.contact.lateral_offset_m,
-                    f"{where}.node_sets_file {node_sets_file}")
+                    prefix)
     inputs = dict(source=table.format, files={key: str(path) for key, path in files.items()},
                   node_sets_file=str(node_sets_file), f_max_hz=table.modes_f_max_hz, length_m=track.rail_length_m,
                   pad_positions_m=track.pad_positions_m.tolist(), pad_length_m=track.pad_length_m,
