@@ -396,6 +396,15 @@ def export_fe3d_rail(directory, source, profile="chn60", length_m=1.0, element_s
     fe3d rail's stored points (section lines with the output positions, pads, contacts, the residual strips'
     consistent loads) as weighted node sets. Keep it small: every matrix entry is a line of text.
 
+    Parameters
+    ----------
+    directory : folder to write into (made if missing)
+    source : "ansys" or "abaqus"
+    profile, length_m, element_size_m, section_size_m, pad_positions_m, pad_length_m, support, pad_stations,
+    output_positions_m, contact_lateral_offset_m : as `cvts_mbs.modal.solid.track_rail_basis` (m)
+    contact_positions_m : its ``residual_positions_m``, the contacts along the rail, m
+    stem : file name stem
+
     Returns
     -------
     dict: the ``[imported_rail]`` entries (``format``, the ``*_file`` names relative to ``directory``,
