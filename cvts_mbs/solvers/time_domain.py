@@ -586,17 +586,18 @@ class _Recorder:
         for block, (columns_t, used) in zip(blocks, self.output_columns):
             outputs_product(columns_t, *(np.ascontiguousarray(x) for x in block), used, values)
         if self.moving_outputs:
-            rails = [np.concatenate([np.stack(blocks[b])[:, at] for b, at, _ in parts], axis=1)    # (3, n_r)
-                     for parts in self.rail_parts]
-            coordinates = [np.concatenate([of for _, _, of in parts]) for parts in self.rail_parts]
+            rail = self.model.blocks["rail_0"]
+            rails = np.empty((2, 3, rail.stop - rail.start))           # (q, v, a) of each rail in model order
+            for side, parts in enumerate(self.rail_parts):
+                for b, at, coordinates in parts:
+                    rails[side][:, coordinates] = np.stack(blocks[b])[:, at]
             for name in self.moving_outputs:
                 if name == "rail_contact":          # wheelset k // 2 on rail k % 2
                     rows = self.moving.at(t)[0]
-                    values[self.output_slices[name]] = [rails[k % 2] @ rows[k // 2, coordinates[k % 2]]
-                                                        for k in range(8)]
+                    values[self.output_slices[name]] = np.stack([rows @ rails[side].T for side in (0, 1)],
+                                                                axis=1).reshape(8, 3)
                 else:                               # a section point of rail 0 under wheelset 1
-                    row = self.moving.section_rows(t, name[len("rail_"):])
-                    values[self.output_slices[name]] = rails[0] @ row[coordinates[0]]
+                    values[self.output_slices[name]] = rails[0] @ self.moving.section_rows(t, name[len("rail_"):])
         return values
 
     def initial(self, q, forces=None):
