@@ -202,16 +202,24 @@ def symmetric_wheelset_modes(variant, min_participation=0.05):
     return variant.wheelset_modes_hz[in_phase[keep]], share[keep]
 
 
+def comb_averaged_ratio_db(elastic, rigid, output="wheelset_acc", band_hz=EXTRA_PEAK_BAND_HZ):
+    """10 log10 of the ratio of two variants' PSDs of ``output``, each averaged over one comb period of the
+    delayed wheel inputs (their interference teeth cancel), on the lines inside ``band_hz`` where both are
+    positive: (line indices, ratio dB)."""
+    freq = elastic.freq_hz
+    width = max(1, int(round(elastic.comb_period_hz / np.median(np.diff(freq)))))
+    a, b = uniform_filter1d(elastic.psd(output), width), uniform_filter1d(rigid.psd(output), width)
+    inside = np.flatnonzero((freq >= band_hz[0]) & (freq <= band_hz[1]) & (a > 0) & (b > 0))
+    return inside, 10 * np.log10(a[inside] / b[inside])
+
+
 def extra_resonances(elastic, rigid, output="wheelset_acc", band_hz=EXTRA_PEAK_BAND_HZ):
     """Resonances the elastic wheelset adds: peaks of the ratio of the two PSDs, each averaged over one comb
     period (the wheel inputs' interference teeth cancel), above `EXTRA_PEAK_DB` with prominence
     `EXTRA_PEAK_PROMINENCE_DB`, inside ``band_hz``; each reported at the elastic PSD's highest line within half
     a comb period. Returns (n,) frequencies Hz and (n,) the averaged ratios, dB."""
     freq = elastic.freq_hz
-    width = max(1, int(round(elastic.comb_period_hz / np.median(np.diff(freq)))))
-    a, b = uniform_filter1d(elastic.psd(output), width), uniform_filter1d(rigid.psd(output), width)
-    inside = np.flatnonzero((freq >= band_hz[0]) & (freq <= band_hz[1]) & (a > 0) & (b > 0))
-    ratio = 10 * np.log10(a[inside] / b[inside])
+    inside, ratio = comb_averaged_ratio_db(elastic, rigid, output, band_hz)
     peaks, _ = find_peaks(ratio, height=EXTRA_PEAK_DB, prominence=EXTRA_PEAK_PROMINENCE_DB)
     half = elastic.comb_period_hz / 2
     found = [psd_peak(freq, elastic.psd(output), freq[inside[p]] - half, freq[inside[p]] + half)[0] for p in peaks]
