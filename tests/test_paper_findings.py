@@ -48,7 +48,8 @@ def test_the_table_has_the_five_findings_and_the_rule_picks_the_choices_that_rep
     assert list(flags[2].values()) == [False, True]
     assert rows[2]["verdict"].startswith("the paper's wheelset")
     assert list(flags[3].values()) == [False, True]
-    assert flags[4]["same, the paper's wheelset"] is True and flags[4]["waveguide solid vs beam, Zhai's wheelset (§1)"] is False
+    assert flags[4]["same, the paper's wheelset"] is True
+    assert flags[4]["waveguide solid vs beam, Zhai's wheelset (§1)"] is False
     assert "+0.7 % at 983 Hz" in rows[0]["choices"][0][1]                 # read from section 3's output
     lines = findings.markdown_rows(rows).splitlines()
     assert len(lines) == len(rows) + 2 and all(line.count("|") == 5 for line in lines)   # 4 columns, no stray "|"

@@ -114,6 +114,11 @@ def section_values(folder=HERE):
                 for band in bands}
 
     mesh = read["§8"]["mesh_study"]
+
+    def force_range(rows, key):   # P/r's largest band error, smallest and largest over the cases (percent)
+        errors = [100 * row[key]["wheel_rail_force"] for row in rows]
+        return [min(errors), max(errors)]
+
     at_4k = [row for row in mesh if row["f_max_hz"] == 4000.0]
     return {
         "wheelset_fit": read["fit"]["model_file_result"]["matches"],
@@ -124,10 +129,8 @@ def section_values(folder=HERE):
                     "point": fe("point"), "point + static": fe("point + static"), "patch": fe("patch"),
                     "k per node vs point": fe(None, "k_per_node_from_point"),
                     "k_r_point": [case["pad_softening_at_1khz"]["point"] for case in cases]},
-        "fe3d_short_track": {"force_vs_track_percent": [100 * min(r["against_reference"]["wheel_rail_force"] for r in mesh),
-                                                        100 * max(r["against_reference"]["wheel_rail_force"] for r in mesh)],
-                             "force_same_mesh_4khz_percent": [100 * min(r["against_same_mesh"]["wheel_rail_force"] for r in at_4k),
-                                                              100 * max(r["against_same_mesh"]["wheel_rail_force"] for r in at_4k)]},
+        "fe3d_short_track": {"force_vs_track_percent": force_range(mesh, "against_reference"),
+                             "force_same_mesh_4khz_percent": force_range(at_4k, "against_same_mesh")},
     }
 
 
@@ -160,12 +163,13 @@ def _names(choices):
 def _support_rows(v):
     p, fe, s = paper.PAPER, v["fe_rail"], v.get("solved")
     rows = []
-    for key, band_key, paper_pct, fe_band in (("near_1k", "support_1k_band_hz", p["support_1k_percent"], fe["bands"][0]),
-                                              ("near_2650", "support_2650_band_hz", p["support_2650_percent"],
-                                               fe["bands"][1])):
+    for key, band_key, paper_pct, fe_band in (
+            ("near_1k", "support_1k_band_hz", p["support_1k_percent"], fe["bands"][0]),
+            ("near_2650", "support_2650_band_hz", p["support_2650_percent"], fe["bands"][1])):
         band = "-".join(f"{f:g}" for f in p[band_key])
         d = v["waveguide_zhai"]["support"][key]
-        choices = [("waveguide rail, Zhai's wheelset (§3)", f"{d['psd_percent']:+.1f} % at {d['f_reference_hz']:.0f} Hz",
+        choices = [("waveguide rail, Zhai's wheelset (§3)",
+                    f"{d['psd_percent']:+.1f} % at {d['f_reference_hz']:.0f} Hz",
                     reproduces(paper_pct, d["psd_percent"], "at_least"))]
         if s:
             d = s["paper"]["support"][key]
@@ -173,7 +177,8 @@ def _support_rows(v):
                             f"{d['f_reference_hz']:.0f} Hz", reproduces(paper_pct, d["psd_percent"], "at_least")))
         for label, name in (("FE rail, one foot node (§10, receptance, " + fe_band + ")", "point"),
                             ("same + static correction", "point + static"), ("FE rail, 20 x 20 mm patch", "patch"),
-                            ("whole pad k on each face node (Eq. 31-32 without / N_face), against point", "k per node vs point")):
+                            ("whole pad k on each face node (Eq. 31-32 without / N_face), against point",
+                             "k per node vs point")):
             values = fe[name][fe_band]
             finest = reproduces(paper_pct, values[-1], "at_least")
             coarsest = reproduces(paper_pct, values[0], "at_least")
@@ -186,9 +191,9 @@ def _support_rows(v):
             "verdict": (f"{found}. With the pad law divided over the face (Eq. 31-32) every choice gives a "
                         "few %: the truncated modes are smooth and a node's row converges with the mesh (§3, §10); the "
                         "point's local compliance lies in the discarded modes and grows without bound with the mesh "
-                        f"(k r {100 * fe['k_r_point'][0]:.1f} -> {100 * fe['k_r_point'][-1]:.1f} %, §10). The undivided "
-                        "law's difference grows with the mesh, as its total pad stiffness N_face k does: a mesh "
-                        "artefact, not a converged result (§10)")})
+                        f"(k r {100 * fe['k_r_point'][0]:.1f} -> {100 * fe['k_r_point'][-1]:.1f} %, §10). The "
+                        "undivided law's difference grows with the mesh, as its total pad stiffness N_face k does: "
+                        "a mesh artefact, not a converged result (§10)")})
     return rows
 
 
@@ -209,7 +214,8 @@ def _wheelset_rows(v):
              "paper": f"{p['bogie_elastic_percent']:g} %", "choices": choices,
              "verdict": (("none; closest the paper's wheelset: " + choices[1][1] if _names(choices) == "none"
                           else _names(choices)) + ". The paper's wheelset has an in-phase mode that moves the "
-                         f"wheels at {first[0]:.1f} Hz (wheel share {first[1]:.2f}, {first[0] / w['first_dominant_hz']:.1f} x "
+                         f"wheels at {first[0]:.1f} Hz (wheel share {first[1]:.2f}, "
+                         f"{first[0] / w['first_dominant_hz']:.1f} x "
                          f"the first dominant frequency {w['first_dominant_hz']:.0f} Hz); Zhai's first such mode is at "
                          f"{s['zhai']['wheelset']['symmetric_modes_hz'][0]:.0f} Hz (§2)")}
     choices, found = [], {}
@@ -230,7 +236,8 @@ def _wheelset_rows(v):
     for f_p, ratio, fit in zip(p["extra_wheelset_peaks_hz"], s["paper"]["ratio_at_paper_peaks_db"], v["wheelset_fit"]):
         near = [f for f in w["extra_peaks_hz"] if reproduces(f_p, f, "frequency")]
         parts.append(f"{f_p:g} Hz " + (f"found at {near[0]:.0f} Hz" if near else "not found")
-                     + f" (its fitted free-free mode {fit['frequency_hz']:.0f} Hz, wheel share {fit['wheel_share']:.2f}, "
+                     + f" (its fitted free-free mode {fit['frequency_hz']:.0f} Hz, "
+                     f"wheel share {fit['wheel_share']:.2f}, "
                      f"journal share {fit['journal_share']:.2f}; ratio there {ratio:+.1f} dB)")
     peaks = {"finding": "extra wheelset peaks of the elastic model",
              "paper": ", ".join(f"{f:g}" for f in p["extra_wheelset_peaks_hz"]) + " Hz", "choices": choices,
@@ -244,7 +251,8 @@ def _wheelset_rows(v):
 def _rail_row(v):
     p, s = paper.PAPER, v.get("solved")
     d = v["waveguide_zhai"]["rail_second"]
-    choices = [("waveguide solid vs beam, Zhai's wheelset (§1)", f"{d['psd_percent']:+.1f} % at {d['f_reference_hz']:.0f} Hz",
+    choices = [("waveguide solid vs beam, Zhai's wheelset (§1)",
+                f"{d['psd_percent']:+.1f} % at {d['f_reference_hz']:.0f} Hz",
                 reproduces(p["force_second_percent"], d["psd_percent"], "about"))]
     per_force = []
     if s:
@@ -282,7 +290,8 @@ def findings_rows(v):
 
 def markdown_rows(rows):
     """The findings table in Markdown (choices one per line in their cell)."""
-    lines = ["| finding (Yang et al. 2023, §3.2) | paper | modelling choice: value (reproduces?) | which reproduces it, why |",
+    lines = ["| finding (Yang et al. 2023, §3.2) | paper | modelling choice: value (reproduces?) | "
+             "which reproduces it, why |",
              "|---|---|---|---|"]
     for r in rows:
         cell = "<br>".join(f"{label}: {text} ({ok if isinstance(ok, str) else ('yes' if ok else 'no')})"
@@ -349,7 +358,8 @@ def report_section(summary, report_dir):
         HEADING, "",
         f"`validation/paper_findings.py` ({s['wall_time_s'] / 60:.1f} min; output/paper_findings). Issue #17's table, "
         "each finding against each modelling choice now in cvts-mbs. Solved here, frequency solver, "
-        f"`{paper.SCENARIO}`, {s['grid']['f_min_hz']:g}-{s['grid']['f_max_hz']:g} Hz every {s['grid']['step_hz']:g} Hz, "
+        f"`{paper.SCENARIO}`, {s['grid']['f_min_hz']:g}-{s['grid']['f_max_hz']:g} Hz every "
+        f"{s['grid']['step_hz']:g} Hz, "
         "the measures of sections 1-3: the refined model and its rigid-wheelset variant with the vehicle's "
         f"wheelset (Zhai's; this rerun gives {zhai_now:+.1f} % where section 2 has {zhai_then:+.1f} %) and with the "
         "paper's fitted wheelset (`models/vehicles/wheelset_yang2023.toml`, scenario override `vehicle.wheelset`: "
@@ -369,7 +379,8 @@ def report_section(summary, report_dir):
         "refined model (surface support, elastic wheelset, solid rail) as reference in sections 1-3 and here; "
         "section 10's are differences of receptance-peak amplitudes (surface support as reference; the last "
         "choice against point support). \"Reproduces\": a \"> x %\" finding needs |value| >= x (for the FE "
-        f"rail at every mesh, else \"finest mesh only\"), a value finding |value| within {PERCENT_POINTS:g} percentage points of the "
+        f"rail at every mesh, else \"finest mesh only\"), a value finding |value| within {PERCENT_POINTS:g} "
+        "percentage points of the "
         "paper's magnitude (the paper gives neither the reference model nor PSD or amplitude), a frequency within "
         f"{100 * FREQUENCY_TOLERANCE:g} %.",
         "",
