@@ -164,7 +164,7 @@ class ModalBasis:
                 raise InputError(f"x_m: positions must lie on the rail [0, {line['length_m']:g}] m")
             amplitudes = self.arrays["line_section_shapes"][line["points"].index(name), component]
             return rail_line.sine_rows(x_m, self.arrays["line_wavenumbers_rad_m"], self.arrays["line_phases_rad"],
-                                       amplitudes, axial=direction == "x")
+                                       amplitudes, axial=direction == "x", harmonics=self._line_harmonics["line"])
         plane = {"z": "vertical", "y": "lateral"}.get(direction)
         x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
         if plane not in line["planes"]:
@@ -194,7 +194,8 @@ class ModalBasis:
         if line["kind"] == "sine":
             return rail_line.sine_residual(x_m, self.arrays["line_residual_wavenumbers_rad_m"],
                                            self.arrays["line_residual_phases_rad"],
-                                           self.arrays["line_residual_terms_m_N"])
+                                           self.arrays["line_residual_terms_m_N"],
+                                           harmonics=self._line_harmonics["line_residual"])
         section = line["planes"]["vertical"]
         return rail_line.element_residual(x_m, self._beam_line["node_x_m"],
                                           self.arrays["line_residual_element_blocks_m_N"],
@@ -209,6 +210,16 @@ class ModalBasis:
         return {"node_x_m": self.coordinates[nodes, 0].copy(),
                 **{plane: self.shapes[nodes, "xyz".index({"vertical": "z", "lateral": "y"}[plane])].copy()
                    for plane in self._rail_line()["planes"]}}
+
+    @functools.cached_property
+    def _line_harmonics(self):
+        """A waveguide rail's `distinct_harmonics` of its rows ("line") and residual terms ("line_residual"), taken
+        once (as `_beam_line`)."""
+        from .rail_line import distinct_harmonics
+
+        arrays = self.arrays
+        return {prefix: distinct_harmonics(arrays[f"{prefix}_wavenumbers_rad_m"], arrays[f"{prefix}_phases_rad"])
+                for prefix in ("line", "line_residual") if f"{prefix}_wavenumbers_rad_m" in self.arrays}
 
     def _rail_line(self):
         from .rail_line import RAIL_LINE_KINDS

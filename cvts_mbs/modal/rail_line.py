@@ -40,7 +40,14 @@ def _positions(x_m):
     return x
 
 
-def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False):
+def distinct_harmonics(wavenumbers_rad_m, phases_rad):
+    """The distinct (k, phi) of harmonic mode shapes, (n_h, 2), and each mode's entry there, (n_modes,): the section
+    families share the axial orders (the refined rail: 344 harmonics for 1009 modes)."""
+    harmonics, inverse = np.unique(np.column_stack([wavenumbers_rad_m, phases_rad]), axis=0, return_inverse=True)
+    return harmonics, inverse.ravel()
+
+
+def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False, harmonics=None):
     """Rows of harmonic mode shapes at positions x (exact).
 
     Parameters
@@ -49,22 +56,24 @@ def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False):
     wavenumbers_rad_m, phases_rad : (n_modes,) k_m (rad/m) and phi_m (rad)
     amplitudes : (n_modes,) section amplitudes at one section point and direction, m/sqrt(kg)
     axial : the u_x component (cos(k x + phi)) instead of u_y, u_z (sin(k x + phi))
+    harmonics : `distinct_harmonics` of the wavenumbers and phases, if the caller keeps them (default: found here)
 
     Returns
     -------
     (n_x, n_modes), m/sqrt(kg)
 
-    The harmonic is evaluated once per distinct (k, phi): the section families share the axial orders (the
-    refined rail: 344 of them for 1009 modes).
+    Each distinct harmonic is evaluated once (`distinct_harmonics`).
     """
-    harmonics, inverse = np.unique(np.column_stack([wavenumbers_rad_m, phases_rad]), axis=0, return_inverse=True)
+    harmonics, inverse = distinct_harmonics(wavenumbers_rad_m, phases_rad) if harmonics is None else harmonics
     phase = _positions(x_m)[:, None] * harmonics[None, :, 0] + harmonics[None, :, 1]
-    return np.asarray(amplitudes)[None, :] * (np.cos(phase) if axial else np.sin(phase))[:, inverse.ravel()]
+    return np.asarray(amplitudes)[None, :] * (np.cos(phase) if axial else np.sin(phase))[:, inverse]
 
 
-def sine_residual(x_m, wavenumbers_rad_m, phases_rad, terms_m_N):
-    """R(x) = sum_j t_j sin^2(k_j x + phi_j), m/N, (n_x,): the residual flexibility of a waveguide rail."""
-    return sine_rows(x_m, wavenumbers_rad_m, phases_rad, np.ones(len(terms_m_N))) ** 2 @ np.asarray(terms_m_N)
+def sine_residual(x_m, wavenumbers_rad_m, phases_rad, terms_m_N, harmonics=None):
+    """R(x) = sum_j t_j sin^2(k_j x + phi_j), m/N, (n_x,): the residual flexibility of a waveguide rail
+    (``harmonics`` as `sine_rows`)."""
+    rows = sine_rows(x_m, wavenumbers_rad_m, phases_rad, np.ones(len(terms_m_N)), harmonics=harmonics)
+    return rows**2 @ np.asarray(terms_m_N)
 
 
 def sine_residual_matrix(x_m, wavenumbers_rad_m, phases_rad, terms_m_N):
