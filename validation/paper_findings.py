@@ -47,6 +47,9 @@ PAPER_WHEELSET = {"vehicle.wheelset": str(PAPER_WHEELSET_FILE)}
 #: Variants solved here: {name: options}; ``paper_*`` with the paper's wheelset.
 SOLVED = {"refined": paper.VARIANTS["refined"], "rigid_wheelset": paper.VARIANTS["rigid_wheelset"],
           **{f"paper_{name}": {**paper.VARIANTS[name], **PAPER_WHEELSET} for name in paper.VARIANTS}}
+#: Solved in addition when the refined scenario's 3D FE rail basis is in the modal cache (`rail_cache_entry`): the
+#: paper's solid rail against the beam rail, both with the paper's wheelset.
+SOLVED_FE3D = {"paper_fe3d": {**paper.VARIANTS["refined"], "rail_model": "fe3d", **PAPER_WHEELSET}}
 #: Outputs of the sections the table reads, relative to this folder.
 SECTION_OUTPUTS = {"§1-4": "output/paper/paper_comparison.json", "§8": "output/rail_models/study.json",
                    "§10": "output/point_support/study.json", "fit": "output/wheelset_fit/wheelset_fit.json"}
@@ -99,6 +102,8 @@ def solved_values(solved):
     for name, compare in (("rail", paper.rail_comparison), ("support", paper.support_comparison)):
         other = solved["paper_beam_rail" if name == "rail" else "paper_point_support"]
         out["paper"][name] = compare(solved["paper_refined"], other)["values"]
+    if "paper_fe3d" in solved:
+        out["paper"]["rail_fe3d"] = paper.rail_comparison(solved["paper_fe3d"], solved["paper_beam_rail"])["values"]
     return out
 
 
@@ -265,8 +270,13 @@ def _rail_row(v):
                      f"{v['waveguide_zhai']['rail_per_force_second_db']:+.2f} dB with Zhai's (§1): the rails differ "
                      "alike, the wheelset sets how much the force peak follows"]
     fe3d, short = v.get("fe3d_cache", {}), v["fe3d_short_track"]
-    choices.append(("3D FE rail (fe3d) in the refined scenario", "not run (basis not in the modal cache)"
-                    if not fe3d.get("cached") else "basis cached, not compared here", False))
+    compared = s.get("paper", {}).get("rail_fe3d") if s else None
+    if compared:
+        choices.append(("3D FE rail (fe3d) vs beam, the paper's wheelset", f"{compared['second']['psd_percent']:+.1f} % at "
+                        f"{compared['second']['f_reference_hz']:.0f} Hz",
+                        reproduces(p["force_second_percent"], compared["second"]["psd_percent"], "about")))
+    else:
+        choices.append(("3D FE rail (fe3d) in the refined scenario", "not run (basis not in the modal cache)", False))
     choices.append(("fe3d vs waveguide rail, short track (§8), largest band error of P/r to 2 kHz",
                     "{:.1f}-{:.1f} % against the track's waveguide rail; {:.1f}-{:.1f} % at the same section mesh and "
                     "f_max = 4 kHz".format(*short["force_vs_track_percent"], *short["force_same_mesh_4khz_percent"]),
@@ -274,11 +284,13 @@ def _rail_row(v):
     return {"finding": f"solid vs beam rail, wheel-rail force peak near {p['second_dominant_hz']:g} Hz",
             "paper": f"≈ {p['force_second_percent']:g} %", "choices": choices,
             "verdict": "; ".join([f"{_names(choices)} (magnitude within {PERCENT_POINTS:g} points of 3 %)"] + per_force
-                                 + ["the solid here is the waveguide half section, the paper's a 3D FE rail: ours (737 "
-                                    "modes of 1.6 M DOFs, 28 min and 9.7 GB to build, §8) was not rebuilt on this "
-                                    "machine; on the short track it gives the waveguide's P/r within "
-                                    "{:.1f}-{:.1f} % at the same section mesh and f_max (§8)".format(
-                                        *short["force_same_mesh_4khz_percent"])])}
+                                 + (["the paper's solid is a 3D FE rail: ours (737 modes of 1.6 M DOFs to 7.5 kHz, "
+                                     "§8) in the refined scenario gives the value above"] if compared else
+                                    ["the solid here is the waveguide half section, the paper's a 3D FE rail: ours (737 "
+                                     "modes of 1.6 M DOFs, 28 min and 9.7 GB to build, §8) was not in the cache; on the "
+                                     "short track it gives the waveguide's P/r within "
+                                     "{:.1f}-{:.1f} % at the same section mesh and f_max (§8)".format(
+                                         *short["force_same_mesh_4khz_percent"])]))}
 
 
 def findings_rows(v):
@@ -370,7 +382,8 @@ def report_section(summary, report_dir):
         + ", ".join(f"{x:g}" for x in s["values"]["fe_rail"]["sections_mm"]) + " mm, coarsest to finest). "
         f"The refined scenario's 3D FE rail basis is {'in' if fe3d['cached'] else 'not in'} the modal cache "
         f"({Path(fe3d['file']).name}, the request `build_model` makes; nothing was built)"
-        + ("." if fe3d["cached"] else ": it was not rebuilt (the track's fe3d keys, 63 mm elements, 16 mm section, "
+        + (": the paper's wheelset on it is solved too, against the beam rail (the solid-vs-beam row); its point "
+           "support (another 28 min basis) is not." if fe3d["cached"] else ": it was not rebuilt (the track's fe3d keys, 63 mm elements, 16 mm section, "
                                       "modes to 4 kHz: 28 min and 9.7 GB, section 8), and the 30 m FE rail to 10 kHz "
                                       "that agreement with the waveguide rail needs is out of reach on this machine "
                                       "(section 8); the FE rail's results are those of sections 8 and 10."),
@@ -388,9 +401,10 @@ def report_section(summary, report_dir):
         "",
         f"![elastic vs rigid wheelsets with the paper's wheelset]({fig})",
         "",
-        "Left open: the coupled refined model with the 3D FE rail (the paper's solid rail; its basis is not in the "
-        "cache here, section 8), so the solid-vs-beam and support findings on it; the paper's 2166.4 Hz wheelset "
-        "mode, which the fitted wheelset does not reach.",
+        "Left open: " + ("point support on the coupled refined 3D FE rail (its own basis)" if fe3d["cached"] else
+                         "the coupled refined model with the 3D FE rail (the paper's solid rail; its basis is not in "
+                         "the cache here, section 8), so the solid-vs-beam and support findings on it")
+        + "; the paper's 2166.4 Hz wheelset mode, which the fitted wheelset does not reach.",
         "",
     ]
     return "\n".join(lines)
@@ -410,7 +424,8 @@ def main(argv=None):
     freq = np.arange(low, high + 0.5 * step, step)
     fe3d_file, fe3d_cached = rail_cache_entry(cache_dir=args.cache_dir, rail_model="fe3d")
     print(f"fe3d basis {'cached' if fe3d_cached else 'not cached'}: {fe3d_file}", flush=True)
-    solved = paper.solve_variants(freq, SOLVED, cache_dir=args.cache_dir, echo=lambda line: print(line, flush=True))
+    variants = {**SOLVED, **(SOLVED_FE3D if fe3d_cached else {})}
+    solved = paper.solve_variants(freq, variants, cache_dir=args.cache_dir, echo=lambda line: print(line, flush=True))
     values = section_values()
     values["solved"] = solved_values(solved)
     values["fe3d_cache"] = {"file": str(fe3d_file), "cached": fe3d_cached}
