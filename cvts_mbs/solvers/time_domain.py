@@ -553,7 +553,8 @@ class _Recorder:
             for b, index in enumerate(blocks):
                 at = np.flatnonzero((index >= rail.start) & (index < rail.stop))
                 if at.size:
-                    parts.append((b, at, index[at] - rail.start))
+                    contiguous = np.array_equal(at, np.arange(at[0], at[-1] + 1))
+                    parts.append((b, slice(at[0], at[-1] + 1) if contiguous else at, index[at] - rail.start))
             self.rail_parts.append(parts)
         fixed = columns.copy()
         for name in self.moving_outputs:
@@ -586,18 +587,17 @@ class _Recorder:
         for block, (columns_t, used) in zip(blocks, self.output_columns):
             outputs_product(columns_t, *(np.ascontiguousarray(x) for x in block), used, values)
         if self.moving_outputs:
-            rail = self.model.blocks["rail_0"]
-            rails = np.empty((2, 3, rail.stop - rail.start))           # (q, v, a) of each rail in model order
-            for side, parts in enumerate(self.rail_parts):
-                for b, at, coordinates in parts:
-                    rails[side][:, coordinates] = np.stack(blocks[b])[:, at]
             for name in self.moving_outputs:
-                if name == "rail_contact":          # wheelset k // 2 on rail k % 2
-                    rows = self.moving.at(t)[0]
-                    values[self.output_slices[name]] = np.stack([rows @ rails[side].T for side in (0, 1)],
-                                                                axis=1).reshape(8, 3)
+                if name == "rail_contact":          # wheelset k // 2 on rail k % 2: rows of all four per rail
+                    rows, sides = self.moving.at(t)[0], (0, 1)
                 else:                               # a section point of rail 0 under wheelset 1
-                    values[self.output_slices[name]] = rails[0] @ self.moving.section_rows(t, name[len("rail_"):])
+                    rows, sides = self.moving.section_rows(t, name[len("rail_"):])[None], (0,)
+                out = values[self.output_slices[name]]
+                for side in sides:
+                    for b, at, coordinates in self.rail_parts[side]:
+                        part = rows.take(coordinates, axis=1)
+                        for kind in range(3):
+                            out[side::len(sides), kind] += part @ blocks[b][kind][at]
         return values
 
     def initial(self, q, forces=None):
