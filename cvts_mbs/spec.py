@@ -43,8 +43,9 @@ IMPORT_FILES = {"ansys": ("mass_file", "stiffness_file", "nodes_file", "mapping_
                 "abaqus": ("input_file", "mass_file", "stiffness_file")}
 #: The rail's ends (``track.rail_ends``): pinned with the track file's end dampers, or none (a ring rail).
 RAIL_ENDS = ("pinned", "periodic")
-#: Rail models that can be closed into a ring (``track.rail_ends = "periodic"``).
-RING_RAIL_MODELS = ("solid", "beam")
+#: Rail models whose basis stores its running line (exact rows at any position, `ModalBasis.rows_at`): the ones a ring
+#: can close (``track.rail_ends = "periodic"``) and moving contacts can run on (``running.contacts = "moving"``).
+RAIL_LINE_MODELS = ("solid", "beam")
 WHEELSET_MODELS = ("elastic", "rigid")
 SUPPORTS = ("surface", "point")
 #: Time-domain engines (`cvts_mbs.solvers.time_domain.simulate`): the co-simulation first (the default).
@@ -436,7 +437,7 @@ class TrackFile(ModelFile):
     ``rail_ends``: "pinned" (the default: a straight rail of n_pads bays with pinned ends and the graded end
     dampers of the ``end_damper_*`` keys) or "periodic" (a ring rail of circumference n_pads x pad_spacing_m that
     moving contacts circle, so that a run's cost does not grow with the distance; no ends, so no end dampers: those
-    keys do not apply; rail models of `RING_RAIL_MODELS`). Pinned is the default because the ring's waves come
+    keys do not apply; rail models of `RAIL_LINE_MODELS`). Pinned is the default because the ring's waves come
     round: the mid-span receptance of a ring of the default 48 bays is off the infinite track's by up to 15 % at
     500-1500 Hz, of 96 bays by 1.1 %, of 192 bays by 0.01 % (validation/REPORT.md section 9), while the 48-bay
     pinned rail with its dampers is within 1 dB per third-octave band of the 96-bay one (tests/test_track_ends.py).
@@ -589,9 +590,17 @@ class ModelSpec(ModelFile):
 
     @model_validator(mode="after")
     def _ring_rail(self):
-        if self.track.rail_ends == "periodic" and self.options.rail_model not in RING_RAIL_MODELS:
+        if self.track.rail_ends == "periodic" and self.options.rail_model not in RAIL_LINE_MODELS:
             raise rule_error("field", f"track.rail_ends: 'periodic' needs options.rail_model = "
-                                      f"{' or '.join(map(repr, RING_RAIL_MODELS))} (a ring rail), got "
+                                      f"{' or '.join(map(repr, RAIL_LINE_MODELS))} (a ring rail), got "
+                                      f"{self.options.rail_model!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _moving_contacts(self):
+        if self.running.contacts == "moving" and self.options.rail_model not in RAIL_LINE_MODELS:
+            raise rule_error("field", f"running.contacts: 'moving' needs options.rail_model = "
+                                      f"{' or '.join(map(repr, RAIL_LINE_MODELS))} (a rail with its running line), got "
                                       f"{self.options.rail_model!r}")
         return self
 

@@ -18,7 +18,7 @@ from cvts_mbs.model import build_model, load_scenario, static_equilibrium
 from cvts_mbs.solvers import kernels
 from cvts_mbs.simulation import random_profile
 from cvts_mbs.solvers.time_domain import (STABILITY_LIMITS, STABILITY_MARGIN, check_step, highest_frequency_rad_s,
-                                           simulate)
+                                           rail_modes_f_max_hz, simulate)
 from cvts_mbs.solvers.track import TrackSubstructure, implicit_constants, pad_coupling
 
 STEP = 4e-5            # s: resolves the small models' 2.5 kHz modes with 10 steps per period
@@ -261,3 +261,14 @@ def test_highest_frequency_equals_the_dense_eigenvalue_and_bounds_the_step(beam_
         with pytest.raises(InputError, match=rf"^step_s: must be <= .* for {integrator} to stay stable"):
             check_step(stiff, 1.01 * limit, integrator)
     check_step(stiff, STEP, "generalized-alpha")
+
+
+def test_the_resolved_band_ends_at_the_rail_models_own_truncation():
+    """`check_step` resolves the band up to the highest retained mode: each rail model's own f_max key (the 3D FE
+    rail's, not the beam's)."""
+    for rail_model, key in (("solid", "rail_modes_f_max_hz"), ("beam", "beam_rail_modes_f_max_hz"),
+                            ("fe3d", "fe3d_modes_f_max_hz")):
+        scenario = load_scenario("refined_300kmh", rail_model=rail_model)
+        assert rail_modes_f_max_hz(scenario) == getattr(scenario.track, key)
+    fe3d = load_scenario("refined_300kmh", rail_model="fe3d")
+    assert fe3d.track.fe3d_modes_f_max_hz != fe3d.track.beam_rail_modes_f_max_hz

@@ -21,6 +21,7 @@ from cvts_mbs.model import build_model, load_scenario, rail_basis, rail_pad_shap
 from cvts_mbs.modal import imported, solid
 from cvts_mbs.modal.beam import beam_rail_basis
 from cvts_mbs.solvers.frequency import RailReceptance, solve_frequency
+from cvts_mbs.solvers.time_domain import rail_modes_f_max_hz
 
 #: The tiny scenario of the module notes (dotted scenario overrides).
 TINY = {"vehicle.geometry.half_bogie_spacing_m": 0.15, "vehicle.geometry.half_wheelbase_m": 0.05,
@@ -120,6 +121,7 @@ def test_the_cache_key_follows_the_files(exported, tmp_path, monkeypatch):
     node_sets = tmp_path / "node_sets.toml"
     node_sets.write_text(open(table["node_sets_file"]).read())
     imported_scenario = scenario("imported", **{"track.imported_rail": table | {"node_sets_file": str(node_sets)}})
+    assert rail_modes_f_max_hz(imported_scenario) == table["modes_f_max_hz"]     # the band `check_step` resolves
     contacts = imported_scenario.track.rail_length_m / 2 + imported_scenario.vehicle.wheelset_positions_m
     for _ in range(2):
         rail_basis(imported_scenario, cache_dir=tmp_path / "cache", contact_positions_m=contacts)

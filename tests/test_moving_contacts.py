@@ -307,6 +307,14 @@ def test_bad_contacts_values_give_one_line_errors_naming_the_key(beam_point):
         simulate(beam_point, 0.1, STEP, progress=False, contacts="moving")
     with pytest.raises(InputError, match=r"^contact: 'linear' needs contacts = 'stationary'"):
         simulate(beam_point, 0.001, STEP, progress=False, contacts="moving", contact="linear")
+    # rails without a running line (the 3D FE and imported rails): refused by the scenario, and by simulate
+    with pytest.raises(InputError, match=r"^running\.contacts: 'moving' needs options\.rail_model = 'solid' or "
+                                         r"'beam' \(a rail with its running line\), got 'fe3d'$"):
+        load_spec("refined_300kmh", **{"options.rail_model": "fe3d", "running.contacts": "moving"})
+    metadata = {key: value for key, value in beam_point.rail.metadata.items() if key != "rail_line"}
+    lineless = dataclasses.replace(beam_point, rail=dataclasses.replace(beam_point.rail, metadata=metadata))
+    with pytest.raises(InputError, match=r"^contacts: 'moving' needs a rail with its running line"):
+        simulate(lineless, 0.001, STEP, progress=False, contacts="moving")
 
 
 def test_moving_contacts_with_the_linearised_contact_law_are_refused_before_any_model_is_built(tmp_path, monkeypatch):

@@ -712,15 +712,23 @@ def highest_frequency_rad_s(model):
     return cached
 
 
+def rail_modes_f_max_hz(scenario):
+    """The frequency up to which the scenario's rail keeps its modes, Hz: the track key of its rail model."""
+    track = scenario.track
+    if scenario.rail_model == "imported":
+        return scenario.spec.track.imported_rail.modes_f_max_hz
+    return {"solid": track.rail_modes_f_max_hz, "fe3d": track.fe3d_modes_f_max_hz,
+            "beam": track.beam_rail_modes_f_max_hz}[scenario.rail_model]
+
+
 def check_step(model, step_s, integrator=DEFAULT_INTEGRATOR):
     """The step must (a) keep the integrator stable at the model's highest natural frequency
     (`highest_frequency_rad_s`, `STABILITY_LIMITS` with `STABILITY_MARGIN`) and (b) resolve the band the results
     are for, the scenario's frequency band up to the highest retained mode, with the integrator's
     `STEPS_PER_PERIOD`; raises InputError naming ``step_s`` and the rule otherwise."""
     scenario = model.scenario
-    rail_f_max = (scenario.track.rail_modes_f_max_hz if scenario.rail_model == "solid"
-                  else scenario.track.beam_rail_modes_f_max_hz)
-    retained = max(rail_f_max, scenario.wheelset_modes_f_max_hz if scenario.wheelset_model == "elastic" else 0.0)
+    retained = max(rail_modes_f_max_hz(scenario),
+                   scenario.wheelset_modes_f_max_hz if scenario.wheelset_model == "elastic" else 0.0)
     band = min(scenario.frequency_band_hz[1], retained)
     steps = STEPS_PER_PERIOD[integrator]
     resolution = 1.0 / (steps * band)
@@ -762,6 +770,9 @@ def _moving_contacts(model, contacts, contact, duration_s, step_s, samples_per_s
     if contact == "linear":
         raise InputError("contact: 'linear' needs contacts = 'stationary' (the linearised law is the stationary "
                          "contact's, for the cross-checks with the frequency solver), got contacts = 'moving'")
+    if "rail_line" not in model.rail.metadata:
+        raise InputError(f"contacts: 'moving' needs a rail with its running line (rail_model 'solid' or 'beam'), got "
+                         f"rail_model = {model.scenario.rail_model!r}")
     return MovingContacts(model, duration_s, step_s, samples_per_step)
 
 
