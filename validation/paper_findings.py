@@ -284,8 +284,11 @@ def _rail_row(v):
     return {"finding": f"solid vs beam rail, wheel-rail force peak near {p['second_dominant_hz']:g} Hz",
             "paper": f"≈ {p['force_second_percent']:g} %", "choices": choices,
             "verdict": "; ".join([f"{_names(choices)} (magnitude within {PERCENT_POINTS:g} points of 3 %)"] + per_force
-                                 + (["the paper's solid is a 3D FE rail: ours (737 modes of 1.6 M DOFs to 7.5 kHz, "
-                                     "§8) in the refined scenario gives the value above"] if compared else
+                                 + (["the paper's solid is a 3D FE rail: ours in the refined scenario keeps {} modes "
+                                     "to {:g} Hz (the track's fe3d keys), where §8 measured the truncation's P/r error "
+                                     "against the waveguide rail at {:.1f}-{:.1f} %: its value is not a converged "
+                                     "solid's".format(fe3d["n_rail_modes"], fe3d["f_max_hz"],
+                                                      *short["force_vs_track_percent"])] if compared else
                                     ["the solid here is the waveguide half section, the paper's a 3D FE rail: ours (737 "
                                      "modes of 1.6 M DOFs, 28 min and 9.7 GB to build, §8) was not in the cache; on the "
                                      "short track it gives the waveguide's P/r within "
@@ -383,7 +386,7 @@ def report_section(summary, report_dir):
         f"The refined scenario's 3D FE rail basis is {'in' if fe3d['cached'] else 'not in'} the modal cache "
         f"({Path(fe3d['file']).name}, the request `build_model` makes; nothing was built)"
         + (": the paper's wheelset on it is solved too, against the beam rail (the solid-vs-beam row); its point "
-           "support (another 28 min basis) is not." if fe3d["cached"] else ": it was not rebuilt (the track's fe3d keys, 63 mm elements, 16 mm section, "
+           "support (another basis: 9 min and 9.7 GB here) is not." if fe3d["cached"] else ": it was not rebuilt (the track's fe3d keys, 63 mm elements, 16 mm section, "
                                       "modes to 4 kHz: 28 min and 9.7 GB, section 8), and the 30 m FE rail to 10 kHz "
                                       "that agreement with the waveguide rail needs is out of reach on this machine "
                                       "(section 8); the FE rail's results are those of sections 8 and 10."),
@@ -428,7 +431,9 @@ def main(argv=None):
     solved = paper.solve_variants(freq, variants, cache_dir=args.cache_dir, echo=lambda line: print(line, flush=True))
     values = section_values()
     values["solved"] = solved_values(solved)
-    values["fe3d_cache"] = {"file": str(fe3d_file), "cached": fe3d_cached}
+    values["fe3d_cache"] = {"file": str(fe3d_file), "cached": fe3d_cached,
+                            "f_max_hz": load_scenario(paper.SCENARIO, rail_model="fe3d").track.fe3d_modes_f_max_hz,
+                            "n_rail_modes": solved["paper_fe3d"].n_rail_modes if "paper_fe3d" in solved else None}
     rows = findings_rows(values)
     args.out.mkdir(parents=True, exist_ok=True)
     figure = args.out / "wheelset_psds.png"
