@@ -97,6 +97,14 @@ def test_block_and_row_products_equal_dense_products():
     load = x.copy()
     kernels.rows_load(rows, weights, load, -0.5)
     np.testing.assert_allclose(load, x - 0.5 * weights @ rows, rtol=1e-12)
+    # the recorder's moving rows: rows (model order) taken at a block's permuted coordinates, every second output
+    coordinates = rng.permutation(n)
+    state = rng.standard_normal((3, n))
+    values = np.ones((2 * 7 + 1, 3))
+    kernels.gathered_outputs_product(rows, coordinates, *state, 1, 2, values)
+    expected = np.ones_like(values)
+    expected[1::2] += rows[:, coordinates] @ state.T
+    np.testing.assert_allclose(values, expected, rtol=1e-12)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -165,6 +165,11 @@ def test_waveguide_rows_between_nodes_match_an_independent_build(section, wavegu
             assert np.abs(waveguide.rows_at(BETWEEN, point, direction)
                           - other.shapes_at(point, direction)).max() <= 1e-12 * scale
     assert np.abs(waveguide.rows_at(BETWEEN)[:, :3]).max() > 0.1 * scale
+    # several points at once (one evaluation of the harmonics) are the points one by one
+    together = waveguide.rows_at(BETWEEN, list(SECTION_POINTS), "z")
+    assert together.shape == (len(SECTION_POINTS), len(BETWEEN), waveguide.n_modes)
+    for rows, point in zip(together, SECTION_POINTS):
+        np.testing.assert_array_equal(rows, waveguide.rows_at(BETWEEN, point, "z"))
 
 
 def test_waveguide_residual_at_any_position_is_exact(section, waveguide):

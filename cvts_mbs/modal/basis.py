@@ -143,7 +143,8 @@ class ModalBasis:
         x_m : (n_x,) positions along the rail, m: within the rail, or any value on a ring rail
             (``ends`` "periodic": wrapped, so a vehicle can circle it)
         point : a line section point of the rail (``metadata["rail_line"]["points"]``, e.g.
-            ``running_surface`` = ``railhead``, ``foot``)
+            ``running_surface`` = ``railhead``, ``foot``), or a list of them: then (n_points, n_x, n_modes), the
+            waveguide's harmonics evaluated once for all
         direction : "x", "y" or "z"
 
         Waveguide rail: section amplitude times sin / cos(k x + phi), exact. Beam rail: the element
@@ -155,24 +156,28 @@ class ModalBasis:
 
         line = self._rail_line()
         checks.choice("direction", direction, ("x", "y", "z"))
-        name = "railhead" if point == "running_surface" else point
-        checks.choice("point", name, line["points"] + ["running_surface"])
+        names = ["railhead" if p == "running_surface" else p for p in ([point] if isinstance(point, str) else point)]
+        for name in names:
+            checks.choice("point", name, line["points"] + ["running_surface"])
         component = "xyz".index(direction)
+        x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
         if line["kind"] == "sine":
-            x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
             if line["ends"] != "periodic" and np.any((x < 0) | (x > line["length_m"])):
                 raise InputError(f"x_m: positions must lie on the rail [0, {line['length_m']:g}] m")
-            amplitudes = self.arrays["line_section_shapes"][line["points"].index(name), component]
-            return rail_line.sine_rows(x_m, self.arrays["line_wavenumbers_rad_m"], self.arrays["line_phases_rad"],
+            amplitudes = self.arrays["line_section_shapes"][[line["points"].index(name) for name in names], component]
+            rows = rail_line.sine_rows(x, self.arrays["line_wavenumbers_rad_m"], self.arrays["line_phases_rad"],
                                        amplitudes, axial=direction == "x", harmonics=self._line_harmonics["line"])
-        plane = {"z": "vertical", "y": "lateral"}.get(direction)
-        x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
-        if plane not in line["planes"]:
-            return np.zeros((x.size, self.n_modes))             # no axial DOF, or the plane is not modelled
-        section = line["planes"][plane]
-        return rail_line.element_rows(x, self._beam_line["node_x_m"], self._beam_line[plane],
-                                      self.arrays[f"line_rotation_{plane}"], section["bending_stiffness_N_m2"],
-                                      section["shear_stiffness_N"], periodic=line["ends"] == "periodic")
+        else:
+            plane = {"z": "vertical", "y": "lateral"}.get(direction)
+            if plane not in line["planes"]:
+                rows = np.zeros((x.size, self.n_modes))          # no axial DOF, or the plane is not modelled
+            else:
+                section = line["planes"][plane]
+                rows = rail_line.element_rows(x, self._beam_line["node_x_m"], self._beam_line[plane],
+                                              self.arrays[f"line_rotation_{plane}"], section["bending_stiffness_N_m2"],
+                                              section["shear_stiffness_N"], periodic=line["ends"] == "periodic")
+            rows = np.broadcast_to(rows, (len(names),) + rows.shape)     # a rigid section: every point alike
+        return rows[0] if isinstance(point, str) else rows
 
     def residual_at(self, x_m):
         """Residual flexibility of the discarded modes under a vertical unit load on the running surface at

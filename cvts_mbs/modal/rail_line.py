@@ -54,19 +54,20 @@ def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False, harmo
     ----------
     x_m : (n_x,) positions along the rail, m
     wavenumbers_rad_m, phases_rad : (n_modes,) k_m (rad/m) and phi_m (rad)
-    amplitudes : (n_modes,) section amplitudes at one section point and direction, m/sqrt(kg)
+    amplitudes : (n_modes,) section amplitudes at one section point and direction, m/sqrt(kg), or (n_points, n_modes)
+        at several points (the harmonics evaluated once for all)
     axial : the u_x component (cos(k x + phi)) instead of u_y, u_z (sin(k x + phi))
     harmonics : `distinct_harmonics` of the wavenumbers and phases, if the caller keeps them (default: found here)
 
     Returns
     -------
-    (n_x, n_modes), m/sqrt(kg)
+    (n_x, n_modes), or (n_points, n_x, n_modes), m/sqrt(kg)
 
     Each distinct harmonic is evaluated once (`distinct_harmonics`).
     """
     harmonics, inverse = distinct_harmonics(wavenumbers_rad_m, phases_rad) if harmonics is None else harmonics
     phase = _positions(x_m)[:, None] * harmonics[None, :, 0] + harmonics[None, :, 1]
-    return np.asarray(amplitudes)[None, :] * (np.cos(phase) if axial else np.sin(phase))[:, inverse]
+    return np.asarray(amplitudes)[..., None, :] * (np.cos(phase) if axial else np.sin(phase))[:, inverse]
 
 
 def sine_residual(x_m, wavenumbers_rad_m, phases_rad, terms_m_N, harmonics=None):

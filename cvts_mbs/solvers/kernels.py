@@ -201,6 +201,25 @@ def outputs_product(columns_t, q, v, a, used, values):
 
 
 @njit(cache=True, fastmath=True)
+def gathered_outputs_product(rows, coordinates, q, v, a, first, stride, values):
+    """values[first + j * stride] += (r_j . q, r_j . v, r_j . a) with r_j = rows[j, coordinates] (the rows (n_rows, n_r)
+    of a rail in model order taken at the coordinates (n,) of one state block, whose q, v, a are (n,)): the outputs
+    of rows that change every step (moving contacts), without gathering them first."""
+    for j in range(rows.shape[0]):
+        sum_q = 0.0
+        sum_v = 0.0
+        sum_a = 0.0
+        for i in range(coordinates.size):
+            c = rows[j, coordinates[i]]
+            sum_q += c * q[i]
+            sum_v += c * v[i]
+            sum_a += c * a[i]
+        values[first + j * stride, 0] += sum_q
+        values[first + j * stride, 1] += sum_v
+        values[first + j * stride, 2] += sum_a
+
+
+@njit(cache=True, fastmath=True)
 def subtract_linear_forces(q, v, modal_c, omega2, damper_shapes, damper_c, out):
     """out -= 2 zeta Omega v + Omega^2 q + D^T c D v: the rails' modal damping and stiffness (diagonal,
     (n,)) and the end dampers (shapes (n_d, n), coefficients c (n_d)), for q, v and out (2, n)."""

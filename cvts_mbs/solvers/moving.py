@@ -155,6 +155,7 @@ class MovingContacts:
         if sample is None:
             return self.rail.rows_at(self.rail_positions_m(t)[:1], point=point)[0]
         chunk = self._chunk(sample[0])
-        if point not in chunk["sections"]:
-            chunk["sections"][point] = self.rail.rows_at(chunk["x"][:, 0], point=point)
+        if point not in chunk["sections"]:          # every section point at once (one evaluation of the harmonics)
+            points = self.rail.metadata["rail_line"]["points"]
+            chunk["sections"] = dict(zip(points, self.rail.rows_at(chunk["x"][:, 0], point=points)))
         return chunk["sections"][point][sample[1]]

@@ -40,7 +40,7 @@ from ..elements.contact import LinearisedContact
 from ..errors import InputError, SolverError
 from ..modal.basis import COUPLING_TOLERANCE, rail_blocks
 from ..results import TimeResult
-from .kernels import outputs_product
+from .kernels import gathered_outputs_product, outputs_product
 from .track import FOX_GOODWIN, damping_correction, pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
@@ -592,12 +592,11 @@ class _Recorder:
                     rows, sides = self.moving.at(t)[0], (0, 1)
                 else:                               # a section point of rail 0 under wheelset 1
                     rows, sides = self.moving.section_rows(t, name[len("rail_"):])[None], (0,)
-                out = values[self.output_slices[name]]
                 for side in sides:
                     for b, at, coordinates in self.rail_parts[side]:
-                        part = rows.take(coordinates, axis=1)
-                        for kind in range(3):
-                            out[side::len(sides), kind] += part @ blocks[b][kind][at]
+                        gathered_outputs_product(np.ascontiguousarray(rows), coordinates,
+                                                 *(np.ascontiguousarray(x[at]) for x in blocks[b]),
+                                                 self.output_slices[name].start + side, len(sides), values)
         return values
 
     def initial(self, q, forces=None):
