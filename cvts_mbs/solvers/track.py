@@ -246,12 +246,12 @@ class TrackSubstructure:
         (n_s, 4, n_r) (`solve`: the block-diagonal inverse and the dampers' Woodbury term, exact) and their rows
         of H (n_s, 4, n_R): h^2 beta r R_c [S_c; S_p]^T with the pads' S_p (their rows do not move)."""
         n_s = contact_rows.shape[0]
-        rows = np.ascontiguousarray(contact_rows[:, :, self.order])
+        rows = np.take(contact_rows, self.order, axis=2)
         response = self.solve(rows.reshape(-1, self.n_r)).reshape(rows.shape)
         h, _, _, _, beta, r, _ = self.constants
         scale = h**2 * beta * r
         compliance = np.empty((n_s, 4, self._rows.shape[0]))
-        compliance[:, :, :4] = scale * np.einsum("sin,sjn->sij", rows, response)
+        compliance[:, :, :4] = scale * (rows @ response.transpose(0, 2, 1))
         compliance[:, :, 4:] = scale * (rows.reshape(-1, self.n_r) @ self.load_response_t[4:].T).reshape(n_s, 4, -1)
         return rows, response, compliance
 
