@@ -589,19 +589,15 @@ class ModelSpec(ModelFile):
         return self
 
     @model_validator(mode="after")
-    def _ring_rail(self):
-        if self.track.rail_ends == "periodic" and self.options.rail_model not in RAIL_LINE_MODELS:
-            raise rule_error("field", f"track.rail_ends: 'periodic' needs options.rail_model = "
-                                      f"{' or '.join(map(repr, RAIL_LINE_MODELS))} (a ring rail), got "
-                                      f"{self.options.rail_model!r}")
-        return self
-
-    @model_validator(mode="after")
-    def _moving_contacts(self):
-        if self.running.contacts == "moving" and self.options.rail_model not in RAIL_LINE_MODELS:
-            raise rule_error("field", f"running.contacts: 'moving' needs options.rail_model = "
-                                      f"{' or '.join(map(repr, RAIL_LINE_MODELS))} (a rail with its running line), got "
-                                      f"{self.options.rail_model!r}")
+    def _rail_line(self):
+        """A ring rail and moving contacts need a rail that stores its running line (`RAIL_LINE_MODELS`)."""
+        for key, value, needs, why in (("track.rail_ends", self.track.rail_ends, "periodic", "a ring rail"),
+                                       ("running.contacts", self.running.contacts, "moving",
+                                        "a rail with its running line")):
+            if value == needs and self.options.rail_model not in RAIL_LINE_MODELS:
+                raise rule_error("field", f"{key}: {needs!r} needs options.rail_model = "
+                                          f"{' or '.join(map(repr, RAIL_LINE_MODELS))} ({why}), got "
+                                          f"{self.options.rail_model!r}")
         return self
 
     @model_validator(mode="after")
