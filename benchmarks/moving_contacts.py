@@ -47,7 +47,7 @@ def per_call_us(function, calls=300):
 def moving_parts(model, state, duration, step):
     """The moving contacts' per-step work alone, us: ``rows_and_residual`` (`MovingContacts.at`),
     ``contact_columns`` (`TrackSubstructure.contact_solutions` for a chunk of steps, per step, and
-    `place_contacts`), ``section_points`` (the recorded points)."""
+    `place_contacts`), ``section_points`` (the recorded points, beyond the rows and residual of their chunks)."""
     moving = MovingContacts(model, duration, step)
     track = TrackSubstructure(model, state.q, step, 0.9, integrator="newmark")
     chunk = np.stack([moving.at(i * step)[0] for i in range(SAMPLES_PER_CHUNK)])
@@ -59,9 +59,12 @@ def moving_parts(model, state, duration, step):
         track.place_contacts(*(part[i % SAMPLES_PER_CHUNK] for part in solutions))
 
     solutions_kept = [None]
-    return {"rows_and_residual": per_call_us(lambda i: moving.at(i * step)),
+    rows_and_residual = per_call_us(lambda i: moving.at(i * step))
+    # the section points on top of the chunks' rows and residual (a chunk is evaluated when first asked for)
+    with_sections = per_call_us(lambda i: (moving.at(i * step), [moving.section_rows(i * step, p) for p in points]))
+    return {"rows_and_residual": rows_and_residual,
             "contact_columns": per_call_us(contact_columns, 4 * SAMPLES_PER_CHUNK),
-            "section_points": per_call_us(lambda i: [moving.section_rows(i * step, p) for p in points])}
+            "section_points": with_sections - rows_and_residual}
 
 
 def main(argv=None):
