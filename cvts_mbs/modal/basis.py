@@ -166,7 +166,8 @@ class ModalBasis:
                 raise InputError(f"x_m: positions must lie on the rail [0, {line['length_m']:g}] m")
             amplitudes = self.arrays["line_section_shapes"][[line["points"].index(name) for name in names], component]
             rows = rail_line.sine_rows(x, self.arrays["line_wavenumbers_rad_m"], self.arrays["line_phases_rad"],
-                                       amplitudes, axial=direction == "x", harmonics=self._line_harmonics["line"])
+                                       amplitudes, axial=direction == "x", harmonics=self._line_harmonics["line"],
+                                       values=self._harmonic_values(x, direction == "x"))
         else:
             plane = {"z": "vertical", "y": "lateral"}.get(direction)
             if plane not in line["planes"]:
@@ -197,10 +198,12 @@ class ModalBasis:
             raise InputError("residual_positions_m: the basis was built without a residual flexibility "
                              "(give residual_positions_m to its builder)")
         if line["kind"] == "sine":
-            return rail_line.sine_residual(x_m, self.arrays["line_residual_wavenumbers_rad_m"],
+            x = np.atleast_1d(checks.as_finite_array("x_m", x_m))
+            return rail_line.sine_residual(x, self.arrays["line_residual_wavenumbers_rad_m"],
                                            self.arrays["line_residual_phases_rad"],
                                            self.arrays["line_residual_terms_m_N"],
-                                           harmonics=self._line_harmonics["line_residual"])
+                                           harmonics=self._line_harmonics["line_residual"],
+                                           values=self._harmonic_values(x))
         section = line["planes"]["vertical"]
         return rail_line.element_residual(x_m, self._beam_line["node_x_m"],
                                           self.arrays["line_residual_element_blocks_m_N"],
@@ -218,13 +221,30 @@ class ModalBasis:
 
     @functools.cached_property
     def _line_harmonics(self):
-        """A waveguide rail's `distinct_harmonics` of its rows ("line") and residual terms ("line_residual"), taken
-        once (as `_beam_line`)."""
+        """A waveguide rail's distinct harmonics of its rows ("line") and residual terms ("line_residual") in one
+        table (`distinct_harmonics` of both together), with each mode's and each term's column there: {prefix:
+        (harmonics (n_h, 2), columns)}, taken once (as `_beam_line`)."""
         from .rail_line import distinct_harmonics
 
         arrays = self.arrays
-        return {prefix: distinct_harmonics(arrays[f"{prefix}_wavenumbers_rad_m"], arrays[f"{prefix}_phases_rad"])
-                for prefix in ("line", "line_residual") if f"{prefix}_wavenumbers_rad_m" in self.arrays}
+        prefixes = [prefix for prefix in ("line", "line_residual") if f"{prefix}_wavenumbers_rad_m" in arrays]
+        harmonics, columns = distinct_harmonics(
+            np.concatenate([arrays[f"{prefix}_wavenumbers_rad_m"] for prefix in prefixes]),
+            np.concatenate([arrays[f"{prefix}_phases_rad"] for prefix in prefixes]))
+        ends = np.cumsum([0] + [arrays[f"{prefix}_wavenumbers_rad_m"].size for prefix in prefixes])
+        return {prefix: (harmonics, columns[a:b]) for prefix, a, b in zip(prefixes, ends[:-1], ends[1:])}
+
+    def _harmonic_values(self, x, axial=False):
+        """`harmonic_values` of `_line_harmonics` at x, kept for the last positions asked for: the rows, the section
+        points and the residual at the same positions (moving contacts) share one evaluation."""
+        from .rail_line import harmonic_values
+
+        last = self.__dict__.get("_last_harmonic_values")
+        if last is not None and last[0] == axial and np.array_equal(last[1], x):
+            return last[2]
+        values = harmonic_values(x, self._line_harmonics["line"][0], axial)
+        self.__dict__["_last_harmonic_values"] = (axial, x.copy(), values)
+        return values
 
     def _rail_line(self):
         from .rail_line import RAIL_LINE_KINDS

@@ -47,7 +47,14 @@ def distinct_harmonics(wavenumbers_rad_m, phases_rad):
     return harmonics, inverse.ravel()
 
 
-def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False, harmonics=None):
+def harmonic_values(x_m, harmonics, axial=False):
+    """sin(k x + phi) (or cos for ``axial``) of the distinct harmonics (n_h, 2) [k, phi] (`distinct_harmonics`) at
+    positions x (n_x,), (n_x, n_h)."""
+    phase = _positions(x_m)[:, None] * harmonics[None, :, 0] + harmonics[None, :, 1]
+    return np.cos(phase) if axial else np.sin(phase)
+
+
+def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False, harmonics=None, values=None):
     """Rows of harmonic mode shapes at positions x (exact).
 
     Parameters
@@ -58,6 +65,7 @@ def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False, harmo
         at several points (the harmonics evaluated once for all)
     axial : the u_x component (cos(k x + phi)) instead of u_y, u_z (sin(k x + phi))
     harmonics : `distinct_harmonics` of the wavenumbers and phases, if the caller keeps them (default: found here)
+    values : their `harmonic_values` at x, if the caller has them
 
     Returns
     -------
@@ -66,14 +74,14 @@ def sine_rows(x_m, wavenumbers_rad_m, phases_rad, amplitudes, axial=False, harmo
     Each distinct harmonic is evaluated once (`distinct_harmonics`).
     """
     harmonics, inverse = distinct_harmonics(wavenumbers_rad_m, phases_rad) if harmonics is None else harmonics
-    phase = _positions(x_m)[:, None] * harmonics[None, :, 0] + harmonics[None, :, 1]
-    return np.asarray(amplitudes)[..., None, :] * (np.cos(phase) if axial else np.sin(phase))[:, inverse]
+    values = harmonic_values(x_m, harmonics, axial) if values is None else values
+    return np.asarray(amplitudes)[..., None, :] * values[:, inverse]
 
 
-def sine_residual(x_m, wavenumbers_rad_m, phases_rad, terms_m_N, harmonics=None):
+def sine_residual(x_m, wavenumbers_rad_m, phases_rad, terms_m_N, harmonics=None, values=None):
     """R(x) = sum_j t_j sin^2(k_j x + phi_j), m/N, (n_x,): the residual flexibility of a waveguide rail
-    (``harmonics`` as `sine_rows`)."""
-    rows = sine_rows(x_m, wavenumbers_rad_m, phases_rad, np.ones(len(terms_m_N)), harmonics=harmonics)
+    (``harmonics``, ``values`` as `sine_rows`)."""
+    rows = sine_rows(x_m, wavenumbers_rad_m, phases_rad, np.ones(len(terms_m_N)), harmonics=harmonics, values=values)
     return rows**2 @ np.asarray(terms_m_N)
 
 
