@@ -101,7 +101,7 @@ def test_block_and_row_products_equal_dense_products():
     coordinates = rng.permutation(n)
     state = rng.standard_normal((3, n))
     values = np.ones((2 * 7 + 1, 3))
-    kernels.gathered_outputs_product(rows, coordinates, *state, 1, 2, values)
+    kernels.outputs_product(rows, coordinates, *state, 1 + 2 * np.arange(7), values)
     expected = np.ones_like(values)
     expected[1::2] += rows[:, coordinates] @ state.T
     np.testing.assert_allclose(values, expected, rtol=1e-12)

@@ -144,7 +144,7 @@ class CosimForces:
         if one_step:
             self.track.place_contacts(*self.moving.derived(t, "track", self.track.contact_solutions))
         else:
-            self.track.place_contacts(rows[:, self.track.order])
+            self.track.place_contacts(np.take(rows, self.track.order, axis=1))
         self._contact[2][:] = np.repeat(residual, 2)
 
     def _update_committed_laws(self):

@@ -183,28 +183,11 @@ def rows_load(rows, weights, out, scale):
 
 
 @njit(cache=True, fastmath=True)
-def outputs_product(columns_t, q, v, a, used, values):
-    """values[used[j]] += (c_j . q, c_j . v, c_j . a) for the rows c_j of ``columns_t`` (n_used, n): the
-    recorded outputs (displacements, velocities, accelerations) that read one state block (q, v, a each (n,))."""
-    for j in range(columns_t.shape[0]):
-        sum_q = 0.0
-        sum_v = 0.0
-        sum_a = 0.0
-        for i in range(columns_t.shape[1]):
-            c = columns_t[j, i]
-            sum_q += c * q[i]
-            sum_v += c * v[i]
-            sum_a += c * a[i]
-        values[used[j], 0] += sum_q
-        values[used[j], 1] += sum_v
-        values[used[j], 2] += sum_a
-
-
-@njit(cache=True, fastmath=True)
-def gathered_outputs_product(rows, coordinates, q, v, a, first, stride, values):
-    """values[first + j * stride] += (r_j . q, r_j . v, r_j . a) with r_j = rows[j, coordinates] (the rows (n_rows, n_r)
-    of a rail in model order taken at the coordinates (n,) of one state block, whose q, v, a are (n,)): the outputs
-    of rows that change every step (moving contacts), without gathering them first."""
+def outputs_product(rows, coordinates, q, v, a, used, values):
+    """values[used[j]] += (r_j . q, r_j . v, r_j . a) with r_j = rows[j, coordinates]: the recorded outputs
+    (displacements, velocities, accelerations) of the rows (n_rows, m) that read one state block, whose q, v, a are
+    (n,) at the rows' columns ``coordinates`` (n,) (the block's own columns, or a rail's rows in model order at the
+    block's coordinates: moving contacts' rows, taken without gathering them first)."""
     for j in range(rows.shape[0]):
         sum_q = 0.0
         sum_v = 0.0
@@ -214,9 +197,9 @@ def gathered_outputs_product(rows, coordinates, q, v, a, first, stride, values):
             sum_q += c * q[i]
             sum_v += c * v[i]
             sum_a += c * a[i]
-        values[first + j * stride, 0] += sum_q
-        values[first + j * stride, 1] += sum_v
-        values[first + j * stride, 2] += sum_a
+        values[used[j], 0] += sum_q
+        values[used[j], 1] += sum_v
+        values[used[j], 2] += sum_a
 
 
 @njit(cache=True, fastmath=True)

@@ -40,7 +40,7 @@ from ..elements.contact import LinearisedContact
 from ..errors import InputError, SolverError
 from ..modal.basis import COUPLING_TOLERANCE, rail_blocks
 from ..results import TimeResult
-from .kernels import gathered_outputs_product, outputs_product
+from .kernels import outputs_product
 from .track import FOX_GOODWIN, damping_correction, pad_coupling, pad_zener_stepper
 
 #: Largest accepted |displacement| of any output, m: beyond it the run counts as diverged.
@@ -563,7 +563,8 @@ class _Recorder:
         self.output_columns = []
         for index in blocks:
             used = np.flatnonzero(np.any(fixed[index] != 0, axis=0))
-            self.output_columns.append((np.ascontiguousarray(fixed[np.ix_(index, used)].T), used))
+            columns_t = np.ascontiguousarray(fixed[np.ix_(index, used)].T)
+            self.output_columns.append((columns_t, np.arange(index.size), used))
         self.kinematics = {kind: np.full((n_rows, sizes[-1]), np.nan)
                            for kind in ("displacement", "velocity", "acceleration")}
         n_pads = 2 * model.scenario.track.n_pads
@@ -584,8 +585,8 @@ class _Recorder:
     def _outputs(self, blocks, t):
         """(n_out, 3) output displacements, velocities, accelerations at t (s) from the (q, v, a) of each block."""
         values = np.zeros((self.n_outputs, 3))
-        for block, (columns_t, used) in zip(blocks, self.output_columns):
-            outputs_product(columns_t, *(np.ascontiguousarray(x) for x in block), used, values)
+        for block, (columns_t, coordinates, used) in zip(blocks, self.output_columns):
+            outputs_product(columns_t, coordinates, *(np.ascontiguousarray(x) for x in block), used, values)
         if self.moving_outputs:
             for name in self.moving_outputs:
                 if name == "rail_contact":          # wheelset k // 2 on rail k % 2: rows of all four per rail
@@ -593,10 +594,10 @@ class _Recorder:
                 else:                               # a section point of rail 0 under wheelset 1
                     rows, sides = self.moving.section_rows(t, name[len("rail_"):])[None], (0,)
                 for side in sides:
+                    used = self.output_slices[name].start + side + len(sides) * np.arange(rows.shape[0])
                     for b, at, coordinates in self.rail_parts[side]:
-                        gathered_outputs_product(np.ascontiguousarray(rows), coordinates,
-                                                 *(np.ascontiguousarray(x[at]) for x in blocks[b]),
-                                                 self.output_slices[name].start + side, len(sides), values)
+                        outputs_product(np.ascontiguousarray(rows), coordinates,
+                                        *(np.ascontiguousarray(x[at]) for x in blocks[b]), used, values)
         return values
 
     def initial(self, q, forces=None):
