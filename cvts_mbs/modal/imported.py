@@ -76,7 +76,7 @@ SUM_TOLERANCE = 1e-9
 
 def read_node_sets(path, n_nodes, prefix=None):
     """The node sets file (module notes) as name -> {``nodes``: list of (k,) 0-based node indices per point,
-    ``weights``: list of (k,) per point, ``shares``: (n_points,) or None}; a broken rule is an `InputError`
+    ``weights``: list of (k,) per point, ``shares``: (n_points,), default equal}; a broken rule is an `InputError`
     naming the file (after ``prefix``, e.g. the key that names it) and the set."""
     data = read_toml(path)
     sets = {}
@@ -107,7 +107,9 @@ def read_node_sets(path, n_nodes, prefix=None):
             if abs(w.sum() - 1.0) > SUM_TOLERANCE:
                 raise InputError(f"{where}[{k}]: weights must sum to 1, got {w.sum():.12g}")
         shares = table.get("shares")
-        if shares is not None:
+        if shares is None:
+            shares = np.full(len(nodes), 1.0 / len(nodes))
+        else:
             shares = np.asarray(shares, dtype=float)
             if shares.shape != (len(nodes),) or abs(shares.sum() - 1.0) > SUM_TOLERANCE:
                 raise InputError(f"{where}.shares: one share per point ({len(nodes)}) summing to 1")
@@ -170,8 +172,7 @@ def check_node_sets(sets, nodes, length_m, pad_positions_m, pad_length_m, contac
                                  f"{side * contact_lateral_offset_m:g} m (contact.lateral_offset_m)")
     for k, x_k in enumerate(pad_positions_m):
         entry = sets[f"pad_{k}"]
-        shares = entry["shares"] if entry["shares"] is not None else np.full(len(entry["nodes"]), 1 / len(entry["nodes"]))
-        centre = shares @ _centres(entry, nodes)[:, 0]
+        centre = entry["shares"] @ _centres(entry, nodes)[:, 0]
         if abs(centre - x_k) > pad_length_m / 2:
             raise InputError(f"{where}: pad_{k}: centre at x = {centre:.6g} m, expected the pad at {x_k:g} m "
                              f"(within half the pad length)")
@@ -270,8 +271,7 @@ def imported_rail_basis(source, files, node_sets_file, f_max_hz, length_m, pad_p
     full[free] = vectors
     del vectors
     shapes = (interpolation @ full.reshape(n_nodes, -1)).reshape(-1, 3, frequencies.size)
-    pad_shares = [sets[f"pad_{k}"]["shares"] if sets[f"pad_{k}"]["shares"] is not None else
-                  np.full(node_sets[f"pad_{k}"].size, 1.0 / node_sets[f"pad_{k}"].size) for k in range(len(pad_positions_m))]
+    pad_shares = [sets[f"pad_{k}"]["shares"] for k in range(len(pad_positions_m))]
     inputs = dict(source=source, files={k: str(v) for k, v in files.items()}, node_sets_file=str(node_sets_file),
                   f_max_hz=f_max_hz, length_m=length_m, pad_positions_m=list(map(float, pad_positions_m)),
                   pad_length_m=float(pad_length_m), contact_positions_m=list(layout.contacts_m),
