@@ -253,20 +253,15 @@ def imported_rail_basis(source, files, node_sets_file, f_max_hz, length_m, pad_p
     x = nodes[:, 0]
     held[(np.abs(x - x.min()) <= POSITION_TOLERANCE_M) | (np.abs(x - x.max()) <= POSITION_TOLERANCE_M), 1:] = True
     free = np.flatnonzero(~held.ravel())
-    position = np.full(3 * n_nodes, -1)
-    position[free] = np.arange(free.size)
     load_rows = interpolation[[node_sets[f"residual_{j}"][0] for j in range(len(layout.contacts_m))]]
-    loads = np.zeros((free.size, load_rows.shape[0]))
-    for column in range(load_rows.shape[0]):
-        row = load_rows[column]
-        target = position[3 * row.indices + 2]
-        loads[target[target >= 0], column] = row.data[target >= 0]
-    sigma = -(2 * np.pi * solid.SHIFT_HZ) ** 2
-    free_mass = mass[free][:, free].tocsr()
-    shifted = sp.triu(stiffness[free][:, free] - sigma * free_mass, format="csr")
-    frequencies, vectors, static = solid._shifted_modes(shifted, free_mass, sigma, None, f_max_hz, factorisation,
-                                                        loads if loads.shape[1] else None)
-    residual = solid.static_correction(loads, static, vectors, frequencies) if loads.shape[1] else []
+    loads = None
+    if load_rows.shape[0]:      # the contact loads' vertical nodal forces on the free DOFs
+        loads = np.zeros((n_nodes, 3, load_rows.shape[0]))
+        loads[:, 2] = load_rows.T.toarray()
+        loads = loads.reshape(3 * n_nodes, -1)[free]
+    frequencies, vectors, *static = solid.solve_modes(stiffness[free][:, free], mass[free][:, free], f_max_hz=f_max_hz,
+                                                      factorisation=factorisation, loads=loads)
+    residual = [] if loads is None else solid.static_correction(loads, static[0], vectors, frequencies)
     full = np.zeros((3 * n_nodes, frequencies.size))
     full[free] = vectors
     del vectors

@@ -592,7 +592,7 @@ def static_correction(loads, static, shapes, frequencies_hz):
     return np.einsum("ip,ip->p", loads, static) - (participation ** 2 / (omega2 - sigma)).sum(1)
 
 
-def solve_modes(stiffness, mass, n_modes=None, f_max_hz=None, factorisation="auto"):
+def solve_modes(stiffness, mass, n_modes=None, f_max_hz=None, factorisation="auto", loads=None):
     """Lowest natural modes of K phi = omega^2 M phi (shift-invert block Lanczos, `block_lanczos`).
 
     Parameters
@@ -603,17 +603,20 @@ def solve_modes(stiffness, mass, n_modes=None, f_max_hz=None, factorisation="aut
     f_max_hz : float, optional
         Keep the modes up to this frequency, Hz.
     factorisation : {"auto", "pardiso", "superlu"}
+    loads : (n, p) load vectors F, optional
 
     Returns
     -------
     frequencies_hz : (k,) ascending, Hz
     shapes : (n, k) mass-normalised, phi^T M phi = I
+    static : (n, p) A^-1 F, A = K - sigma M the shifted matrix (`static_correction`); only with ``loads``
     """
     if n_modes is None and f_max_hz is None:
         raise InputError("n_modes / f_max_hz: give at least one")
     sigma = -(2 * np.pi * SHIFT_HZ) ** 2
-    return _shifted_modes(sp.triu(stiffness - sigma * mass, format="csr"), sp.csr_matrix(mass), sigma, n_modes,
-                          f_max_hz, factorisation)[:2]
+    solution = _shifted_modes(sp.triu(stiffness - sigma * mass, format="csr"), sp.csr_matrix(mass), sigma, n_modes,
+                              f_max_hz, factorisation, loads)
+    return solution if loads is not None else solution[:2]
 
 
 @dataclasses.dataclass(frozen=True)
