@@ -229,13 +229,11 @@ def imported_rail_basis(source, files, node_sets_file, f_max_hz, length_m, pad_p
     # the stored points: the sets' points in order, each a row of weights on the nodes
     points = {name: sets[name] for name in (*REQUIRED_LINES, *OPTIONAL_LINES) if name in sets}
     points |= {f"pad_{k}": sets[f"pad_{k}"] for k in range(len(pad_positions_m))}
-    for side in (0, 1):
-        for j in range(len(layout.contacts_m)):
-            entry = sets[f"contacts_{side}"]
-            points[f"contact_{j}_{side}"] = dict(nodes=entry["nodes"][j:j + 1], weights=entry["weights"][j:j + 1])
-    for j in range(len(layout.contacts_m)):
-        entry = sets["contact_loads"]
-        points[f"residual_{j}"] = dict(nodes=entry["nodes"][j:j + 1], weights=entry["weights"][j:j + 1])
+    # each contact point and contact load a set of its own, as the fe3d rail's (`solid.track_modes` takes them so)
+    parts = {f"contact_{j}_{side}": (f"contacts_{side}", j) for side in (0, 1) for j in range(len(layout.contacts_m))}
+    parts |= {f"residual_{j}": ("contact_loads", j) for j in range(len(layout.contacts_m))}
+    for name, (whole, j) in parts.items():
+        points[name] = dict(nodes=sets[whole]["nodes"][j:j + 1], weights=sets[whole]["weights"][j:j + 1])
     rows, columns, values, node_sets, start = [], [], [], {}, 0
     for name, entry in points.items():
         for k, (point, w) in enumerate(zip(entry["nodes"], entry["weights"])):
