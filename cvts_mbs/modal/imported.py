@@ -425,17 +425,17 @@ def export_fe3d_rail(directory, source, profile="chn60", length_m=1.0, element_s
         row = interpolation[p]
         return mesh_node[row.indices], row.data
 
-    def point_set(name, shares=None):
-        chosen = [point(p) for p in points.node_sets[name]]
+    def point_set(rows, shares=None):
+        chosen = [point(p) for p in rows]
         return dict(nodes=[n for n, _ in chosen], weights=[w for _, w in chosen], shares=shares)
 
-    sets = {name: point_set(name) for name in profiles.SECTION_POINTS}
+    sets = {name: point_set(points.node_sets[name]) for name in profiles.SECTION_POINTS}
     n_pads = points.pads.size
     shares = None if points.pad_layout is None else np.asarray(points.pad_layout["node_weights"])
-    sets |= {f"pad_{k}": point_set(f"pad_{k}", shares) for k in range(n_pads)}
+    sets |= {f"pad_{k}": point_set(points.node_sets[f"pad_{k}"], shares) for k in range(n_pads)}
     for side in (0, 1):
-        chosen = [point(points.node_sets[f"contact_{j}_{side}"][0]) for j in range(len(layout.contacts_m))]
-        sets[f"contacts_{side}"] = dict(nodes=[n for n, _ in chosen], weights=[w for _, w in chosen])
+        sets[f"contacts_{side}"] = point_set([points.node_sets[f"contact_{j}_{side}"][0]
+                                              for j in range(len(layout.contacts_m))])
     loads = []
     for j in range(len(layout.contacts_m)):
         name = f"residual_{j}"
